@@ -61,3 +61,29 @@ rule fem_solve:
 
 STAGE_TARGETS["fem"] = [f"{FEM_DIR}/summary.json", f"{FEM_DIR}/gap.csv", f"{FEM_DIR}/roll_profile.csv",
                         f"{FEM_DIR}/mass_flux.csv"]
+
+
+# Figures of the FEM tables (workflow_scripts/fem_plots.py): roll stresses along the angle, gap
+# density/pressure and mass flux against time. A separate rule: replotting never reruns FreeFEM.
+rule fem_plots:
+    input:
+        summary=f"{FEM_DIR}/summary.json",
+        gap=f"{FEM_DIR}/gap.csv",
+        profile=f"{FEM_DIR}/roll_profile.csv",
+        mass=f"{FEM_DIR}/mass_flux.csv",
+    output:
+        roll_profile=report(f"{FEM_DIR}/roll_profile.png", caption="../report/fem_roll_profile.rst",
+                            category="FEM"),
+        gap_history=report(f"{FEM_DIR}/gap_history.png", caption="../report/fem_gap_history.rst",
+                           category="FEM"),
+    log:
+        f"{RESULTS}/logs/fem_plots.log",
+    benchmark:
+        f"{BENCH}/fem_plots.tsv"
+    conda:
+        "../envs/rollsim.yaml"
+    script:
+        "../workflow_scripts/fem_plots.py"
+
+
+STAGE_TARGETS["fem"] += [f"{FEM_DIR}/roll_profile.png", f"{FEM_DIR}/gap_history.png"]

@@ -1,14 +1,17 @@
 # Ribbon assembly (DESIGN §7): gap slices stacked at the roll surface speed -> ribbon maps,
-# edge time series, dominant period versus the screw period, statistics, plots.
+# edge time series, dominant period versus the screw period, the lag of gap pressure and density
+# behind the inlet inflow at the screw period, statistics (JSON + ribbon_statistics.csv), plots.
 
 
 rule ribbon:
     input:
         gap=f"{RESULTS}/fem/gap.csv",
+        inlet=f"{RESULTS}/inlet/inlet_velocity.txt",
     output:
         summary=f"{RESULTS}/ribbon/ribbon_summary.json",
         ribbon_map=f"{RESULTS}/ribbon/ribbon_map.csv",
         edges=f"{RESULTS}/ribbon/edge_series.csv",
+        statistics=f"{RESULTS}/ribbon/ribbon_statistics.csv",
         maps_png=report(f"{RESULTS}/ribbon/ribbon_maps.png", caption="../report/ribbon_maps.rst",
                         category="Ribbon"),
         edges_png=report(f"{RESULTS}/ribbon/edge_series.png", caption="../report/edge_series.rst",

@@ -1,6 +1,6 @@
 """The bridge on the committed real LIGGGHTS output of the ci scene (tests/fixtures/dem_ci).
 
-The fixture keeps every 3rd slab snapshot (0.03 s apart, from t = 0.42 s) and the complete
+The fixture keeps every 3rd slab snapshot (0.03 s apart, from the recording start t = 0.40 s) and the complete
 throughput record, so T_S/Δt = 41.7 exercises the linear-in-time phase sampling on real data.
 """
 import json
@@ -25,11 +25,12 @@ def bridged(tmp_path_factory):
     cfg = load_config("ci")
     steady = bridge_steady_state.run(cfg, FIXTURE / "throughput.csv", FIXTURE / "run.json",
                                      out / "steady_state.json", out / "steady_state.csv", out / "steady_state.png")
-    # The fixture's thinned slab stream starts at 0.42 s, one output interval after the recording
-    # start 0.40 s the steady stage picks: coarse-grain the turn that the thinned stream holds.
+    # The fixture's thinned slab stream starts at the recording start the steady stage picks
+    # (dem_fixture keeps the snapshots aligned with it), so the bridge runs on its own window.
     first = bridge_coarse_grain.snapshot_steps(FIXTURE / "slab").min() * json.loads(
         (FIXTURE / "run.json").read_text())["timestep"]
-    window = dict(steady, t_record_start=float(first), t_record_end=float(first) + 1.25)
+    assert first == pytest.approx(steady["t_record_start"])
+    window = steady
     arrays, meta = bridge_coarse_grain.coarse_grain_stream(cfg, FIXTURE / "slab", FIXTURE / "run.json", window)
     write_npz_atomic(out / "cg.npz", meta, **arrays)
     avg_meta = bridge_phase_average.run(out / "cg.npz", out / "avg.npz", out / "vtk", out / "fig8.png")

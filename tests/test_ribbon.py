@@ -60,3 +60,34 @@ def test_statistics_refuse_nan():
     assert stats["mean"] == pytest.approx(0.6) and stats["range_index"] == pytest.approx(0.2 / 0.6)
     with pytest.raises(ValueError, match="non-finite"):
         ribbon.ribbon_statistics(np.array([0.5, np.nan]))
+
+
+def test_periodic_inlet_series_matches_the_fem_interpolation():
+    # 4 phases of a 1 s period: linear between phases and across the wrap (tau = t mod T), as
+    # freefem/plane_strain/inlet.idp interpolates; exact for piecewise-linear data.
+    pt = np.array([0.0, 0.25, 0.5, 0.75])
+    pv = np.array([1.0, 2.0, 3.0, 2.0])
+    t = np.array([0.125, 0.875, 1.125, 2.0, 3.9375])
+    np.testing.assert_allclose(ribbon.periodic_series(pt, pv, 1.0, t), [1.5, 1.5, 1.5, 1.0, 1.25])
+    assert np.all(ribbon.periodic_series([0.0], [4.2], 1.0, t) == 4.2)
+    with pytest.raises(ValueError, match="phase times"):
+        ribbon.periodic_series([0.0, 1.0], [1.0, 2.0], 1.0, t)
+
+
+def test_inlet_to_gap_lag_recovers_a_known_delay_and_refuses_a_constant_feed():
+    period, delay = 1.25, 0.35
+    phases = np.arange(25) * period / 25
+    q_phase = 1e-4 * (1 + 0.2 * np.cos(2 * np.pi * phases / period))
+    t = np.arange(0, 3 * period, 0.05)
+    inflow = ribbon.periodic_series(phases, q_phase, period, t)
+    gap = 20e6 * (1 + 0.1 * np.cos(2 * np.pi * (t - delay) / period))
+    lag = ribbon.inlet_to_gap_lag(t, inflow, gap, period)
+    # the inflow is the piecewise-linear interpolant of a sampled cosine (25 phases): its phase at
+    # the fundamental is exact by symmetry, so the lag is exact to round-off; 1e-6 s is generous
+    assert lag["lag"] == pytest.approx(delay, abs=1e-6)
+    assert lag["lag_fraction"] == pytest.approx(delay / period, abs=1e-6)
+    assert lag["gap_relative_amplitude"] == pytest.approx(0.1, rel=1e-9)   # c = (2/N) sum: the cosine amplitude
+    steady = ribbon.inlet_to_gap_lag(t, np.full(t.size, 1e-4), gap, period)
+    assert steady["lag"] is None and steady["reason"] == "inflow constant at the screw period"
+    short = ribbon.inlet_to_gap_lag(t[:10], inflow[:10], gap[:10], period)
+    assert short["lag"] is None and "shorter" in short["reason"]

@@ -157,6 +157,54 @@ def phase_lag(times: np.ndarray, leading: np.ndarray, lagging: np.ndarray, perio
     return float(lag % period)
 
 
+def periodic_series(phase_times: np.ndarray, phase_values: np.ndarray, period: float,
+                    times: np.ndarray) -> np.ndarray:
+    """Values of a T-periodic signal given at phase times in [0, T), at ``times`` [s].
+
+    Linear between phases and across the wrap from the last phase to the first, as the FEM
+    interpolates its inlet (freefem/plane_strain/inlet.idp): phase tau = t mod T. One phase ->
+    constant.
+    """
+    pt = np.asarray(phase_times, float)
+    pv = np.asarray(phase_values, float)
+    t = np.asarray(times, float)
+    if pt.size == 1:
+        return np.full(t.shape, float(pv[0]))
+    if not np.all(np.diff(pt) > 0) or pt[0] < 0 or pt[-1] >= period:
+        raise ValueError(f"phase times must increase within [0, {period}) s")
+    tau = np.mod(t, period)
+    return np.interp(tau, np.concatenate([pt, [pt[0] + period]]), np.concatenate([pv, [pv[0]]]),
+                     period=period)
+
+
+def inlet_to_gap_lag(times: np.ndarray, inflow: np.ndarray, gap_signal: np.ndarray, period: float,
+                     rel_tol: float = 1e-6) -> dict:
+    """Phase lag [s] of a gap signal behind the inlet inflow at the screw period (DESIGN §7).
+
+    Both signals are sampled at ``times`` (uniform, at least one whole period). The lag is the time
+    by which the gap signal's component at 1/period follows the inflow's, in [0, period); with the
+    relative amplitudes (|c| / mean). A constant inflow or gap signal (relative amplitude below
+    ``rel_tol``) has no lag: returns lag None and the reason.
+    """
+    t = np.asarray(times, float)
+    record = t[-1] - t[0] + np.diff(t).mean() if t.size > 1 else 0.0
+    out = {"period": float(period), "lag": None, "lag_fraction": None,
+           "inflow_relative_amplitude": None, "gap_relative_amplitude": None}
+    if t.size < 4 or record < period * (1 - 1e-9):
+        return {**out, "reason": "record shorter than one screw period"}
+    ca = fourier_coefficient(t, inflow, period)
+    cb = fourier_coefficient(t, gap_signal, period)
+    ra = abs(ca) / max(abs(np.mean(inflow)), 1e-300)
+    rb = abs(cb) / max(abs(np.mean(gap_signal)), 1e-300)
+    out.update(inflow_relative_amplitude=float(ra), gap_relative_amplitude=float(rb))
+    if ra <= rel_tol:
+        return {**out, "reason": "inflow constant at the screw period"}
+    if rb <= rel_tol:
+        return {**out, "reason": "gap signal constant at the screw period"}
+    lag = phase_lag(t, inflow, gap_signal, period)
+    return {**out, "lag": lag, "lag_fraction": lag / period, "reason": "fourier phase at the screw period"}
+
+
 def ribbon_statistics(values: np.ndarray) -> dict:
     """Mean, std, min, max and heterogeneity indices of a ribbon map (NaN refused).
 
@@ -189,8 +237,13 @@ def read_gap_table(path: str | Path) -> tuple[np.ndarray, np.ndarray, dict[str, 
     return times, x, fields
 
 
-def assemble_ribbon(cfg: Mapping, gap_csv: str | Path, outdir: str | Path) -> dict:
-    """Ribbon maps, edge series, dominant period vs T_S, statistics -> files in ``outdir``."""
+def assemble_ribbon(cfg: Mapping, gap_csv: str | Path, outdir: str | Path,
+                    inlet_file: str | Path | None = None) -> dict:
+    """Ribbon maps, edge series, dominant period vs T_S, inlet-to-gap lag, statistics -> ``outdir``.
+
+    ``inlet_file`` (the FEM's inlet_velocity.txt) gives the inflow per phase for the phase lag
+    between inlet velocity and gap pressure/density; without it the lag is not computed.
+    """
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     times, x, fields = read_gap_table(gap_csv)
@@ -223,6 +276,18 @@ def assemble_ribbon(cfg: Mapping, gap_csv: str | Path, outdir: str | Path) -> di
         if t_s[-1] - t_s[0] + interval >= period_screw:
             amp = [abs(fourier_coefficient(t_s, edges_rho[:, k], period_screw)) for k in (0, 1)]
             summary["rho_amplitude_left_right"] = amp
+    if inlet_file is not None:
+        from workflow_scripts.inlet import inlet_flow_rate, read_inlet_velocity
+
+        nodes, phase_t, vz, inlet_period = read_inlet_velocity(inlet_file)
+        inflow = periodic_series(phase_t, inlet_flow_rate(nodes, vz, cfg), inlet_period, t_s)
+        gap_p = p_s.mean(axis=1)
+        gap_rho = rho_s.mean(axis=1)
+        summary["lag_inlet_to_gap_pressure"] = inlet_to_gap_lag(t_s, inflow, gap_p, inlet_period)
+        summary["lag_inlet_to_gap_density"] = inlet_to_gap_lag(t_s, inflow, gap_rho, inlet_period)
+    stats = pd.DataFrame([{"field": "rho", "unit": "-", **summary["rho"]},
+                          {"field": "pressure", "unit": "Pa", **summary["pressure"]}])
+    write_csv_atomic(stats, outdir / "ribbon_statistics.csv")
     write_csv_atomic(long, outdir / "ribbon_map.csv")
     write_csv_atomic(edges, outdir / "edge_series.csv")
     write_json_atomic(outdir / "ribbon_summary.json", summary, default=float)
@@ -270,10 +335,11 @@ def main(argv=None) -> int:
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--gap", required=True, help="gap.csv written by the FEM stage")
+    ap.add_argument("--inlet", help="inlet_velocity.txt the FEM ran with (for the inlet-to-gap lag)")
     ap.add_argument("--scene", action="append", default=[])
     ap.add_argument("--outdir", required=True)
     args = ap.parse_args(argv)
-    summary = assemble_ribbon(load_validated_or_exit(*args.scene), args.gap, args.outdir)
+    summary = assemble_ribbon(load_validated_or_exit(*args.scene), args.gap, args.outdir, args.inlet)
     print(json.dumps({k: summary[k] for k in ("n_slices", "rho")}, indent=2))
     return 0
 
@@ -284,6 +350,6 @@ if __name__ == "__main__":
 
         smk = globals()["snakemake"]
         with logged(smk):
-            assemble_ribbon(smk.config, smk.input.gap, Path(smk.output.summary).parent)
+            assemble_ribbon(smk.config, smk.input.gap, Path(smk.output.summary).parent, smk.input.inlet)
     else:
         sys.exit(main())

@@ -1,0 +1,146 @@
+"""Plots of the FEM stage's tables (DESIGN §6 outputs), for people who would rather look than read.
+
+Reads what ``fem_solve`` writes (roll_profile.csv, gap.csv, mass_flux.csv, summary.json) and draws
+
+* ``roll_profile.png``: contact pressure and friction shear stress along the roll angle (0 = the
+  narrowest gap) on both rolls at the last recorded time, with the neutral angle and the end of
+  gross slip (the nip angle) from the summary (Mazor Figs. 14-15 style);
+* ``gap_history.png``: gap relative density and roll pressure at the gap against time, and the
+  mass flux in and out (a steady-mode run has one record: points instead of lines). In 3-D,
+  where gap.csv has many x, the gap quantities are width means and a third panel shows the last
+  slice across the width.
+
+Only plotting: every number comes from the stage's tables. Standalone::
+
+    python -m workflow_scripts.fem_plots --fem results/uniform-feed/fem
+"""
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+
+def _profile_at_mid_width(profile: pd.DataFrame) -> pd.DataFrame:
+    """The roll profile on the mid-width line (3-D tables carry an x column; 2-D has none)."""
+    if "x" not in profile.columns:
+        return profile
+    xs = np.unique(profile["x"].to_numpy())
+    return profile[profile["x"] == xs[np.argmin(np.abs(xs))]]
+
+
+def plot_roll_profile(profile: pd.DataFrame, summary: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    prof = _profile_at_mid_width(profile)
+    last = prof[prof["time"] == prof["time"].max()]
+    fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True, constrained_layout=True)
+    for roll, style in (("top", "-"), ("bottom", "--")):
+        g = last[last["roll"] == roll].sort_values("angle_deg")
+        if g.empty:
+            continue
+        axes[0].plot(g["angle_deg"], g["pressure"] / 1e6, style, label=f"{roll} roll")
+        axes[1].plot(g["angle_deg"], g["shear"] / 1e6, style, label=f"{roll} roll")
+    for ax in axes:
+        for key, label, colour in (("neutral_angle_deg", "neutral angle", "tab:green"),
+                                   ("nip_angle_deg", "end of gross slip", "tab:red")):
+            value = summary.get(key)
+            if value is not None and np.isfinite(value):
+                ax.axvline(value, color=colour, lw=0.8, ls=":", label=label)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("contact pressure [MPa]")
+    axes[1].set_ylabel("friction shear stress [MPa]")
+    axes[1].set_xlabel("roll angle from the narrowest gap [deg]")
+    axes[0].legend(fontsize=8)
+    axes[0].set_title(f"Roll surface stresses at t = {last['time'].max():.3g} s "
+                      f"(peak {summary.get('peak_pressure_Pa', float('nan')) / 1e6:.3g} MPa)")
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_gap_history(gap: pd.DataFrame, mass: pd.DataFrame, summary: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    per_time = gap.groupby("time", sort=True)[["rho", "p_top", "p_bottom"]].mean().reset_index()
+    across = gap["x"].nunique() > 1
+    marker = "o" if len(per_time) == 1 else None
+    n_panels = 3 + int(across)
+    fig, axes = plt.subplots(n_panels, 1, figsize=(7, 2.3 * n_panels), constrained_layout=True)
+    axes[0].plot(per_time["time"], per_time["rho"], marker=marker, label="FEM")
+    rho_mb = summary.get("gap_density_mass_balance")
+    if rho_mb is not None:
+        axes[0].axhline(rho_mb, color="k", ls=":", lw=0.8, label="a-priori mass balance")
+    axes[0].set_ylabel("gap relative density [-]" + (" (width mean)" if across else ""))
+    axes[0].legend(fontsize=8)
+    axes[1].plot(per_time["time"], per_time["p_top"] / 1e6, marker=marker, label="top roll")
+    axes[1].plot(per_time["time"], per_time["p_bottom"] / 1e6, "--", marker=marker, label="bottom roll")
+    axes[1].set_ylabel("gap pressure [MPa]")
+    axes[1].legend(fontsize=8)
+    axes[2].plot(mass["time"], mass["mass_in"], marker=marker, label="in (z1)")
+    axes[2].plot(mass["time"], mass["mass_out"], "--", marker=marker, label="out (gap)")
+    unit = "kg/s" if summary.get("dimension") == 3 else "kg/(s m)"
+    axes[2].set_ylabel(f"mass flux [{unit}]")
+    axes[2].set_xlabel("time [s]")
+    axes[2].legend(fontsize=8)
+    if across:
+        last = gap[gap["time"] == gap["time"].max()].sort_values("x")
+        axes[3].plot(last["x"] * 100, last["rho"], marker=".")
+        axes[3].set_xlabel("x across the width [cm]")
+        axes[3].set_ylabel("gap relative density [-]")
+        axes[3].set_title(f"last slice, t = {last['time'].max():.3g} s", fontsize=9)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.ticklabel_format(axis="y", useOffset=False)
+    if marker:   # a single record: absolute scales, so equal in/out and top/bottom read as equal
+        axes[0].set_ylim(0, 1)
+        axes[1].set_ylim(bottom=0)
+        axes[2].set_ylim(bottom=0)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_fem(fem_dir: str | Path, out_dir: str | Path | None = None) -> list[Path]:
+    """Both figures from the tables in ``fem_dir`` -> PNG paths (in ``out_dir``, default fem_dir)."""
+    fem_dir = Path(fem_dir)
+    out_dir = Path(out_dir) if out_dir else fem_dir
+    out_dir.mkdir(parents=True, exist_ok=True)
+    summary = json.loads((fem_dir / "summary.json").read_text())
+    profile = pd.read_csv(fem_dir / "roll_profile.csv")
+    gap = pd.read_csv(fem_dir / "gap.csv")
+    mass = pd.read_csv(fem_dir / "mass_flux.csv")
+    for name, df in (("roll_profile.csv", profile), ("gap.csv", gap), ("mass_flux.csv", mass)):
+        if df.empty:
+            raise ValueError(f"{fem_dir / name}: no rows to plot")
+    paths = [out_dir / "roll_profile.png", out_dir / "gap_history.png"]
+    plot_roll_profile(profile, summary, paths[0])
+    plot_gap_history(gap, mass, summary, paths[1])
+    return paths
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--fem", required=True, help="FEM output folder (summary.json, gap.csv, ...)")
+    ap.add_argument("--out", help="folder for the PNGs (default: the FEM folder)")
+    args = ap.parse_args(argv)
+    for p in plot_fem(args.fem, args.out):
+        print(p)
+    return 0
+
+
+if __name__ == "__main__":
+    if "snakemake" in globals():
+        from workflow_scripts.smk import logged
+
+        smk = globals()["snakemake"]
+        with logged(smk):
+            plot_fem(Path(smk.input.summary).parent, Path(smk.output.roll_profile).parent)
+    else:
+        sys.exit(main())
