@@ -27,12 +27,13 @@ class RuleFailed(AssertionError):
     pass
 
 
-def snakemake_cmd(tmp_path: Path, scene: str | None, overrides: Mapping | None,
+def snakemake_cmd(tmp_path: Path, scene: str | Iterable[str] | None, overrides: Mapping | None,
                   extra: Iterable[str] = ()) -> list[str]:
     cmd = SNAKEMAKE + ["-s", str(REPO / "Snakefile"), "--directory", str(tmp_path)]
     configfiles = []
-    if scene:
-        configfiles.append(str(REPO / "config" / "scenes" / f"{scene}.yaml"))
+    # a scene name, or several layered in order (e.g. ("ci", "ci-screw-sweep"))
+    for name in ([scene] if isinstance(scene, str) else list(scene or [])):
+        configfiles.append(str(REPO / "config" / "scenes" / f"{name}.yaml"))
     if overrides:
         ov = tmp_path / "overrides.yaml"
         ov.write_text(yaml.safe_dump(dict(overrides)))

@@ -180,10 +180,13 @@ def test_non_integer_phases_are_interpolated_within_bound(tmp_path):
     nodes, times, vz, _ = read_inlet_velocity(out / "inlet.txt")
     assert nodes.shape == (11, 2) and np.all(nodes[:, 0] == 0.0)
     np.testing.assert_allclose(np.diff(times), period / 26, rtol=1e-12)
-    want = U + A * np.cos(2 * np.pi * times / period + PHI0)
-    bound = A * (2 * np.pi * 0.01 / period) ** 2 / 8          # linear interpolation of a cosine
+    # the plane-strain inlet is the flow per roll width (inlet.plane_strain_inlet_velocity): a field
+    # uniform across x becomes (W / w_R) v_z, so the 2-D mass balance is the 3-D one
+    scale = cfg["geometry"]["chamber"]["side"] / cfg["geometry"]["rolls"]["width"]
+    want = scale * (U + A * np.cos(2 * np.pi * times / period + PHI0))
+    bound = scale * A * (2 * np.pi * 0.01 / period) ** 2 / 8          # linear interpolation of a cosine
     err = np.abs(vz - want[:, None]).max()
-    assert err <= bound * 1.001 and bound < 0.2 * A
+    assert err <= bound * 1.001 and bound < 0.2 * scale * A
 
 
 def test_eq10_violation_refused_before_work(tmp_path):

@@ -61,3 +61,24 @@ def test_uniform_feed_flow_rate_2d(cfg):
     assert q[0] == pytest.approx(0.012 * cfg["geometry"]["chamber"]["side"], rel=1e-12)
     with pytest.raises(ValueError, match="uniform_velocity"):
         inlet.uniform_feed(nodes, 0.0)
+
+
+def test_plane_strain_inlet_carries_the_3d_flow_per_roll_width(cfg):
+    # Mass conservation across the dimension change: both integrals use the trapezoidal rule on the
+    # same nodes, so  w_R * (flow of the 2-D inlet) = 3-D flow  holds to round-off, for every phase
+    # of a feed that varies in x and y (the rotating analytic lobe).
+    nodes3 = inlet.fem_inlet_nodes(cfg, dimension=3)
+    times, vz = inlet.analytic_feed(nodes3, 0.01, 0.5, 1.25, 8, 0.0195)
+    vz[:, nodes3[:, 0] > 0] *= 1.3                         # and not symmetric in x
+    v2 = inlet.plane_strain_inlet_velocity(vz, cfg)
+    ny = cfg["fem"]["mesh"]["inlet_ny"]
+    assert v2.shape == (8, ny)
+    q3 = inlet.inlet_flow_rate(nodes3, vz, cfg, dimension=3)
+    q2 = inlet.inlet_flow_rate(inlet.fem_inlet_nodes(cfg, dimension=2), v2, cfg, dimension=2)
+    np.testing.assert_allclose(q2 * cfg["geometry"]["rolls"]["width"], q3, rtol=1e-12)
+    # a uniform 3-D field becomes U W / w_R: the chamber taper concentrates the flow
+    uniform = np.full((1, nodes3.shape[0]), 0.002)
+    ratio = cfg["geometry"]["chamber"]["side"] / cfg["geometry"]["rolls"]["width"]
+    np.testing.assert_allclose(inlet.plane_strain_inlet_velocity(uniform, cfg), 0.002 * ratio, rtol=1e-12)
+    with pytest.raises(ValueError, match="inlet_nx"):
+        inlet.plane_strain_inlet_velocity(uniform[:, :-1], cfg)

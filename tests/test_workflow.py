@@ -53,3 +53,15 @@ def test_uniform_feed_rule_writes_the_inlet_contract(tmp_path):
 def test_snakemake_lint_is_clean(tmp_path):
     proc = run_snakemake(tmp_path, scene="ci", extra=["--lint"], check=False)
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-2000:]
+
+
+def test_report_collects_the_figures_with_captions_rendered_from_the_config(tmp_path):
+    # the analytical scene runs in seconds and draws the rolling-theory figures; the HTML report
+    # must embed each of them with its caption, whose Jinja fields are filled from the config
+    run_snakemake(tmp_path, [], scene="analytical", cores=1)
+    report = tmp_path / "report.html"
+    run_snakemake(tmp_path, [], scene="analytical", extra=["--report", str(report)])
+    html = report.read_text(errors="replace")
+    for figure in ("pressure_profile.png", "nip_angle.png", "ribbon_density.png"):
+        assert figure in html
+    assert "Johanson (1965) roll pressure versus roll angle" in html

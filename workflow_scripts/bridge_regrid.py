@@ -25,16 +25,21 @@ import numpy as np
 
 from workflow_scripts.bridge_io import read_npz, savefig_atomic, snakemake_object
 from workflow_scripts.smk import logged
-from workflow_scripts.inlet import fem_inlet_nodes, inlet_flow_rate, write_inlet_velocity
+from workflow_scripts.inlet import fem_inlet_nodes, inlet_flow_rate, plane_strain_inlet_velocity, write_inlet_velocity
 from workflow_scripts.keys import regrid, regrid_metadata
 
 
 def regrid_inlet(cfg: Mapping, avg: dict, meta: dict, steady: Mapping | None = None):
     """(nodes, phase times, v_z (n_phases, n_nodes), period, metadata) for the inlet file."""
     policy = cfg["regrid"]["outside_policy"]
+    dim = int(cfg["fem"]["dimension"])
     nodes = fem_inlet_nodes(cfg)
     vz_cg = avg["velocity"][:, 2]
-    vz, info = regrid(vz_cg, avg["mask"], avg["x"], avg["y"], nodes, policy)
+    # plane strain: regrid onto the 3-D inlet grid, then the flow per roll width across x
+    # (inlet.plane_strain_inlet_velocity: the 2-D gap then obeys the 3-D mass balance)
+    vz, info = regrid(vz_cg, avg["mask"], avg["x"], avg["y"], fem_inlet_nodes(cfg, dimension=3), policy)
+    if dim == 2:
+        vz = plane_strain_inlet_velocity(vz, cfg)
     period = float(meta["period"])
     solid = avg["solid_fraction"]
     masked = info.pop("masked_source_nodes")
@@ -46,7 +51,10 @@ def regrid_inlet(cfg: Mapping, avg: dict, meta: dict, steady: Mapping | None = N
           "dem_inlet_solid_fraction_mean": float(np.mean(solid)),
           "dem_inlet_solid_fraction_range": [float(np.min(solid)), float(np.max(solid))],
           "fem_inlet_relative_density": float(cfg["fem"]["inlet_relative_density"]),
-          "dimension": int(cfg["fem"]["dimension"])}
+          "dimension": dim}
+    if dim == 2:
+        md["plane_strain_inlet"] = ("flow per roll width: v(y) = (1/w_R) * integral of the 3-D regridded v_z "
+                                    "over x at z1 (inlet.plane_strain_inlet_velocity)")
     # Solid volume flux through the CG square, ∫ ⟨p_z⟩/ρ_s dA (midpoint rule on the nodes): the DEM's
     # own inflow seen by the CG, to compare with the measured throughput at z1 (mass conservation).
     if "momentum" in avg:
@@ -55,7 +63,7 @@ def regrid_inlet(cfg: Mapping, avg: dict, meta: dict, steady: Mapping | None = N
         md["cg_solid_flux_z1"] = float(avg["momentum"][:, 2].sum(axis=(1, 2)).mean() * cell / rho_s)
     if steady is not None and "z1" in steady.get("stations", {}):
         md["dem_solid_flow_z1"] = float(steady["stations"]["z1"]["V_steady"]) / float(steady["interval"])
-    if int(cfg["fem"]["dimension"]) == 3:
+    if dim == 3:
         flow = inlet_flow_rate(nodes, vz, cfg)                       # m³/s of bulk per phase
         md["fem_solid_inflow"] = float(cfg["fem"]["inlet_relative_density"]) * float(flow.mean())
         md["fem_bulk_inflow_range"] = [float(flow.min()), float(flow.max())]
@@ -87,7 +95,7 @@ def plot_fig13(avg: dict, nodes: np.ndarray, vz: np.ndarray, cfg: Mapping, path)
         axes[1].set_xlabel("y [cm]")
         axes[1].set_ylabel(r"$v_z$ at t* = 0 [cm/s]")
         axes[1].grid(alpha=0.3)
-        axes[1].set_title("b) FEM inlet nodes (plane strain, x = 0)")
+        axes[1].set_title("b) FEM inlet (plane strain: flow per roll width across x)")
     for ax in axes[: 2 if int(cfg["fem"]["dimension"]) == 3 else 1]:
         ax.set_aspect("equal")
         ax.set_xlabel("x [cm]")

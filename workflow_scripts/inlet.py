@@ -85,6 +85,32 @@ def inlet_flow_rate(nodes: np.ndarray, vz: np.ndarray, cfg: Mapping, dimension: 
     return np.trapezoid(np.trapezoid(grid, xs, axis=2), ys, axis=1)
 
 
+def plane_strain_inlet_velocity(vz3d: np.ndarray, cfg: Mapping) -> np.ndarray:
+    """Plane-strain inlet velocity from a 3-D inlet field: the flow per metre of roll width.
+
+    ``vz3d`` is (n_phases, inlet_ny * inlet_nx) on :func:`fem_inlet_nodes` (dimension 3, x fastest)
+    [m/s]; returns (n_phases, inlet_ny): v_2D(y) = (1 / w_R) ∫ v_z(x, y) dx over the chamber width W
+    at z1 (trapezoidal rule).
+
+    DECISION (plane strain has no x): the chamber's side walls taper from W at z1 to the roll width
+    w_R at z2, so the powder that enters over W leaves over w_R. Feeding the section with the
+    mid-plane profile v_z(0, y) would give the plane-strain gap a mass flow W / w_R (1.58 for the
+    Komarek chamber) times too small, i.e. a gap density 37 % below the machine's mass balance
+    (DESIGN §6: ρ_gap v_exit g w_R = ρ_in ∫ v_z dA). With this definition ∫ v_2D dy = ∫∫ v_z dA / w_R
+    and the plane-strain mass balance is the 3-D one exactly; the velocity is the x-average scaled
+    by W / w_R.
+    """
+    nx = int(cfg["fem"]["mesh"]["inlet_nx"])
+    ny = int(cfg["fem"]["mesh"]["inlet_ny"])
+    vz3d = np.atleast_2d(np.asarray(vz3d, float))
+    if vz3d.shape[1] != nx * ny:
+        raise ValueError(f"3-D inlet field has {vz3d.shape[1]} nodes, expected inlet_nx x inlet_ny = {nx * ny}")
+    x0, x1, _, _ = inlet_rectangle(cfg)
+    xs = np.linspace(x0, x1, nx)
+    width = float(cfg["geometry"]["rolls"]["width"])
+    return np.trapezoid(vz3d.reshape(vz3d.shape[0], ny, nx), xs, axis=2) / width
+
+
 # ------------------------------------------------------------------------------------------ feeds
 def uniform_feed(nodes: np.ndarray, velocity: float) -> tuple[np.ndarray, np.ndarray]:
     """Steady uniform axial feed: one phase at t* = 0 with v_z = ``velocity`` [m/s] everywhere."""

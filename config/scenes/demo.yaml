@@ -19,9 +19,11 @@ fem:
 geometry:
   screw: {length: 0.078}
   casing: {radius: 0.0223}
-  # FEM gap widened from 2 mm so the rolls can take this coarse DEM's delivery (its DEM gap is
-  # ~1 cm): the ci feed needs rho_gap 1.6 at 2 mm, i.e. refused; 0.53 at 6 mm (DESIGN §6 mass balance).
-  rolls: {gap: 0.006}
+  # DECISION: the FEM gap is the DEM gap (dem.gap, widened with the coarse particles): the FEM
+  # presses the powder through the same machine the DEM fed it through. With the plane-strain inlet
+  # carrying the DEM flow per roll width (inlet.plane_strain_inlet_velocity) the mass balance then
+  # asks rho_gap ~0.67 (DESIGN §6; at the paper's 2 mm it would be > 1, refused).
+  rolls: {gap: 0.010}
   hopper: {z_start: 0.004, length: 0.025, height: 0.045}
   mesh: {flight_segments_per_turn: 20}
 dem:
