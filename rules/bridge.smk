@@ -114,6 +114,7 @@ rule bridge_regrid:
         inlet_mesh=config["fem"]["mesh"],
         dimension=config["fem"]["dimension"],
         chamber=config["geometry"]["chamber"],
+        roll_width=config["geometry"]["rolls"]["width"],   # plane strain: flow per roll width
         inlet_relative_density=config["fem"]["inlet_relative_density"],
     log:
         f"{RESULTS}/logs/bridge_regrid.log",

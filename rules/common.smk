@@ -63,7 +63,7 @@ def default_targets():
     targets = [f"{RESULTS}/provenance/versions.json"]
     if MODEL == "johanson":
         return targets + stage_targets("johanson")
-    targets += stage_targets("geometry") + stage_targets("materials")
+    targets += stage_targets("geometry") + stage_targets("materials")   # (the DEM set comes with the DEM)
     if FEED == "dem":
         targets += stage_targets("dem") + stage_targets("bridge")
     targets.append(f"{RESULTS}/inlet/inlet_velocity.txt")
@@ -80,6 +80,13 @@ def inlet_feed_input(wildcards):
     if FEED == "file":
         return [str(REPO / config["feed"]["file"])]
     return []
+
+
+def fem_freefem_sources():
+    """The FreeFEM files the FEM of this scene's dimension reads (rerun trigger of fem_solve)."""
+    root = REPO / "freefem"
+    folder = root / ("plane_strain" if int(config["fem"]["dimension"]) == 2 else "compaction3d")
+    return [str(root / "dpc.idp")] + sorted(str(p) for p in folder.glob("*.[ie]dp"))
 
 
 def fem_material_path():

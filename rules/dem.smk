@@ -34,7 +34,7 @@ STAGE_TARGETS["dem"] = DEM_TARGETS
 
 rule dem:
     input:
-        geometry=f"{GEOMETRY_DIR}/geometry.json",
+        geometry=f"{DEM_GEOMETRY_DIR}/dem/geometry.json",
         meshes=[GEOMETRY_STLS[f"dem_{c}"] for c in GEOMETRY_COMPONENTS],
     output:
         slab=directory(f"{DEM_DIR}/slab"),

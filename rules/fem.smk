@@ -37,7 +37,7 @@ rule fem_solve:
         inlet=f"{RESULTS}/inlet/inlet_velocity.txt",
         balance=f"{FEM_DIR}/mass_balance.json",
         material=fem_material_path(),
-        freefem=sorted(str(p) for p in (REPO / "freefem").rglob("*.[ie]dp")),
+        freefem=fem_freefem_sources(),
     output:
         summary=f"{FEM_DIR}/summary.json",
         gap=f"{FEM_DIR}/gap.csv",

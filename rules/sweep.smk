@@ -1,6 +1,6 @@
 # Batch sweep (issue: reproducible batch sweeps): every case of config["sweep"]["table"] is this
 # same workflow loaded as a Snakemake module with the case's config (results/<scene>/<case>/).
-# Shareable stages (geometry, DEM, bridge) work in folders named by the hash of the config they
+# Shareable stages (DEM geometry, DEM, bridge) work in folders named by the hash of the config they
 # depend on; the first case that needs such a folder owns its rules, later cases leave them out,
 # so a FEM-only change reuses the DEM (workflow_scripts/sweep.py).
 from workflow_scripts.sweep import case_config, case_summary_path, read_sweep_table, stage_dirs
@@ -19,7 +19,7 @@ if _problems:
     sys.exit(1)
 
 # A case whose stage folder an earlier case owns leaves out that stage's rules (and upstream):
-# geometry; dem; bridge_* (rule names of rules/geometry.smk, dem.smk, bridge.smk). Every case
+# dem_geometry; dem; bridge_* (rule names of rules/geometry.smk, dem.smk, bridge.smk). Every case
 # leaves out its `all` rule: the sweep's own sweep_all is the one default target.
 _owned = set()
 for _name, _cfg in SWEEP_CONFIGS.items():
@@ -32,20 +32,20 @@ for _name, _cfg in SWEEP_CONFIGS.items():
         snakefile: "../Snakefile"
         config: _cfg
 
-    _share_geometry = _dirs["geometry"] in _owned
+    _share_geometry = _dirs["dem_geometry"] in _owned
     _share_dem = _dirs["dem"] in _owned
     _share_bridge = _dirs["bridge"] in _owned
     if _share_bridge:
 
-        use rule * from _module exclude all, geometry, dem, bridge_steady_state, bridge_coarse_grain, bridge_phase_average, bridge_profile, bridge_regrid as _prefix*
+        use rule * from _module exclude all, dem_geometry, dem, bridge_steady_state, bridge_coarse_grain, bridge_phase_average, bridge_profile, bridge_regrid as _prefix*
 
     elif _share_dem:
 
-        use rule * from _module exclude all, geometry, dem as _prefix*
+        use rule * from _module exclude all, dem_geometry, dem as _prefix*
 
     elif _share_geometry:
 
-        use rule * from _module exclude all, geometry as _prefix*
+        use rule * from _module exclude all, dem_geometry as _prefix*
 
     else:
 

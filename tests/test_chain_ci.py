@@ -69,9 +69,9 @@ def test_more_feed_gives_a_denser_ribbon_and_one_summary_table(sweep):
     inflow = {c: json.loads((res / c / "fem" / "mass_balance.json").read_text())["inflow_rate_mean"]
               for c in CASES}
     assert inflow["screw48"] > inflow["screw40"]
-    # the geometry (same for both speeds) ran once, in a shared folder named by its config hash
+    # the DEM machine (same for both speeds) was built once, in a shared folder named by its config hash
     shared = [p.name for p in (res / "shared").iterdir()]
-    assert sum(name.startswith("geometry-") for name in shared) == 1
+    assert sum(name.startswith("dem_geometry-") for name in shared) == 1
     assert sum(name.startswith("dem-") for name in shared) == 2
 
 

@@ -232,7 +232,7 @@ def test_geometry_rule_via_snakemake(tmp_path):
     # The real workflow builds the rule's declared outputs and they are valid meshes.
     from tests.rule_harness import run_rule
 
-    run_rule(["geometry"], tmp_path, scene="ci", allowed_rules=["geometry"])
+    run_rule(["geometry", "dem_geometry"], tmp_path, scene="ci", allowed_rules=["geometry", "dem_geometry"])
     out = tmp_path / "results" / "ci" / "geometry"
     for path in G.output_files(out):
         assert Path(path).stat().st_size > 0, path

@@ -36,7 +36,12 @@ def test_fem_only_change_shares_the_dem_and_a_screw_change_does_not():
     c = case_config(base, "c", {"operation": {"screw_rpm": 60}})
     assert stage_dirs(a)["dem"] == stage_dirs(b)["dem"] and stage_dirs(a)["bridge"] == stage_dirs(b)["bridge"]
     assert stage_key(a, "dem") != stage_key(c, "dem")
-    assert stage_key(a, "geometry") == stage_key(c, "geometry")        # the machine is the same
+    assert stage_key(a, "dem_geometry") == stage_key(c, "dem_geometry")  # the machine is the same
+    # a FEM-gap change is a FEM-only change: same DEM machine, same DEM, same bridge
+    e = case_config(base, "e", {"geometry": {"rolls": {"gap": 0.008}}})
+    assert stage_dirs(a)["dem"] == stage_dirs(e)["dem"] and stage_dirs(a)["bridge"] == stage_dirs(e)["bridge"]
+    f = case_config(base, "f", {"dem": {"gap": 0.010}})
+    assert stage_key(a, "dem_geometry") != stage_key(f, "dem_geometry") and stage_key(a, "dem") != stage_key(f, "dem")
     # a CG change keeps the DEM but not the bridge
     d = case_config(base, "d", {"coarse_graining": {"nx": 31}})
     assert stage_key(a, "dem") == stage_key(d, "dem") and stage_key(a, "bridge") != stage_key(d, "bridge")
@@ -45,6 +50,7 @@ def test_fem_only_change_shares_the_dem_and_a_screw_change_does_not():
 
 @pytest.mark.tool
 @pytest.mark.parametrize("column,values,n_dem", [("fem.friction_roll", (0.35, 0.45), 1),
+                                                  ("geometry.rolls.gap", (0.006, 0.008), 1),
                                                   ("operation.screw_rpm", (40, 56), 2)])
 def test_sweep_plans_shared_stages_once(tmp_path, column, values, n_dem):
     table = tmp_path / "sweep.tsv"
@@ -55,7 +61,7 @@ def test_sweep_plans_shared_stages_once(tmp_path, column, values, n_dem):
     jobs = planned_jobs(proc.stdout)
     assert sum(n for job, n in jobs.items() if job.endswith("_dem")) == n_dem, jobs
     assert sum(n for job, n in jobs.items() if job.endswith("_inlet_velocity")) == 2, jobs
-    assert sum(n for job, n in jobs.items() if job.endswith("_geometry")) == 1, jobs   # same machine
+    assert sum(n for job, n in jobs.items() if job.endswith("_dem_geometry")) == 1, jobs   # same machine
     assert jobs.get("sweep_summary") == 1 and jobs.get("sweep_all") == 1, jobs
 
 

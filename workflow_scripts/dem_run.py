@@ -72,10 +72,17 @@ def write_text_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+def geometry_info(geometry_dir: Path) -> dict:
+    """The DEM set's derived geometry: ``<dir>/dem/geometry.json`` (written by the dem_geometry
+    rule), else the combined ``<dir>/geometry.json`` of a standalone geometry run."""
+    per_set = Path(geometry_dir) / "dem" / "geometry.json"
+    return json.loads((per_set if per_set.exists() else Path(geometry_dir) / "geometry.json").read_text())
+
+
 def prepare(cfg: Mapping, geometry_dir: Path, work: Path) -> dict:
     """Parameters, outlet mesh and pre-fill in ``work``; returns the parameters."""
     geometry_dir, work = Path(geometry_dir).resolve(), Path(work)
-    info = json.loads((geometry_dir / "geometry.json").read_text())
+    info = geometry_info(geometry_dir)
     p = DI.dem_parameters(cfg, info)
     for sub in ("restart", "slab", "profile"):
         (work / sub).mkdir(parents=True, exist_ok=True)
@@ -310,7 +317,7 @@ def run_dem(cfg: Mapping, geometry_dir: Path, work: Path, out: Path, processes: 
     params_file = work / "params.json"
     if params_file.exists() and segments(work):
         p = json.loads(params_file.read_text())
-        fresh = DI.dem_parameters(cfg, json.loads((Path(geometry_dir) / "geometry.json").read_text()))
+        fresh = DI.dem_parameters(cfg, geometry_info(geometry_dir))
         stale = [k for k in fresh if k in p and fresh[k] != p[k]]
         if stale:                                   # another config: start over, never mix runs
             shutil.rmtree(work)
@@ -364,7 +371,7 @@ if __name__ == "__main__":
             log.write(msg + "\n")
             log.flush()
             print(msg, flush=True)
-        run_dem(dict(sm.config), Path(sm.input.geometry).parent, Path(sm.params.work), Path(sm.output.run_json).parent,
+        run_dem(dict(sm.config), Path(sm.input.geometry).parent.parent, Path(sm.params.work), Path(sm.output.run_json).parent,
                 processes=sm.threads, echo=echo)
     else:
         sys.exit(main())

@@ -625,35 +625,66 @@ def gaps(cfg: Mapping) -> dict[str, float]:
     return {"dem": float(cfg["dem"]["gap"]), "fem": float(cfg["geometry"]["rolls"]["gap"])}
 
 
-def output_files(out_dir: str | Path) -> list[str]:
-    """Every file :func:`write_geometry` writes (for Snakemake outputs)."""
-    out = Path(out_dir)
-    return [str(out / s / f"{c}.stl") for s in GAP_SETS for c in COMPONENTS] + [str(out / "geometry.json")]
+#: Config keys the DEM machine (the "dem" set) depends on: all of ``geometry`` except the FEM's
+#: roll gap, plus ``dem.gap``. A FEM-gap change then reuses the DEM (rules/geometry.smk, sweeps).
+DEM_GEOMETRY_KEYS = ("geometry.screw", "geometry.casing", "geometry.hopper", "geometry.chamber",
+                     "geometry.rolls.diameter", "geometry.rolls.width", "geometry.rolls.center_z",
+                     "geometry.rolls.cheek_extent", "geometry.stations", "geometry.mesh", "dem.gap")
 
 
-def write_geometry(cfg: Mapping, out_dir: str | Path) -> dict:
-    """Write ``<out>/dem/<component>.stl``, ``<out>/fem/<component>.stl`` (always both sets, the
-    sets differ only in the roll gap and the parts ending at z2) and ``<out>/geometry.json``
-    ({"dem": derived, "fem": derived, "components": [...], "units": "SI"})."""
+def dem_geometry_config(cfg: Mapping) -> dict:
+    """The part of the config the DEM set is built from (rerun trigger of the dem_geometry rule)."""
+    geo = dict(cfg["geometry"])
+    geo["rolls"] = {k: v for k, v in cfg["geometry"]["rolls"].items() if k != "gap"}
+    return {"geometry": geo, "dem_gap": cfg["dem"]["gap"]}
+
+
+def output_files(out_dir: str | Path, sets: tuple[str, ...] = GAP_SETS) -> list[str]:
+    """Files the geometry rules write into ``out_dir``: per set its STLs and, for the DEM set,
+    ``dem/geometry.json``; for the FEM set (and standalone runs) the combined ``geometry.json``."""
     out = Path(out_dir)
-    info: dict = {"units": "SI (m, m^3)", "components": list(COMPONENTS),
-                  "closed_components": list(CLOSED_COMPONENTS),
-                  "frame": "screw axis z (flow +z), roll axes parallel to x, +y up, gravity -y"}
+    files = [str(out / s / f"{c}.stl") for s in sets for c in COMPONENTS]
+    if "dem" in sets:
+        files.append(str(out / "dem" / "geometry.json"))
+    if "fem" in sets:
+        files.append(str(out / "geometry.json"))
+    return files
+
+
+def _header() -> dict:
+    return {"units": "SI (m, m^3)", "components": list(COMPONENTS), "closed_components": list(CLOSED_COMPONENTS),
+            "frame": "screw axis z (flow +z), roll axes parallel to x, +y up, gravity -y"}
+
+
+def write_geometry(cfg: Mapping, out_dir: str | Path, sets: tuple[str, ...] = GAP_SETS) -> dict:
+    """Write the STLs of ``sets`` (``<out>/dem/<component>.stl``, ``<out>/fem/<component>.stl``; the
+    sets differ only in the roll gap and the parts ending at z2) and their geometry files:
+    ``<out>/dem/geometry.json`` ({"dem": derived, ...}: all the DEM reads) for the DEM set, and
+    ``<out>/geometry.json`` ({"dem": derived, "fem": derived, "components": [...], "units": "SI"},
+    the derived quantities of both sets) for the FEM set."""
+    out = Path(out_dir)
+    info: dict = _header()
     for name, gap in gaps(cfg).items():
+        if name not in sets and not (name == "dem" and "fem" in sets):
+            continue
         comps = build_components(cfg, gap)
         derived = derived_quantities(cfg, gap, comps)
         check_z2(cfg, derived)
-        for cname, mesh in comps.items():
-            write_stl(out / name / f"{cname}.stl", mesh)
         info[name] = derived
-    write_json(out / "geometry.json", info)
+        if name in sets:
+            for cname, mesh in comps.items():
+                write_stl(out / name / f"{cname}.stl", mesh)
+    if "dem" in sets:
+        write_json(out / "dem" / "geometry.json", {**_header(), "dem": info["dem"]})
+    if "fem" in sets:
+        write_json(out / "geometry.json", info)
     return info
 
 
 def summary_lines(info: Mapping) -> list[str]:
     return [f"{name}: gap {info[name]['gap']} m, z2 formula {info[name]['z2_formula']:.5f} m, "
             f"mesh {info[name]['z2_mesh_upper']:.5f} m, triangles {sum(info[name]['triangles'].values())}"
-            for name in GAP_SETS]
+            for name in GAP_SETS if name in info]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -672,7 +703,9 @@ def main(argv: list[str] | None = None) -> int:
 if __name__ == "__main__":
     if "snakemake" in globals():
         sm = globals()["snakemake"]
-        info = write_geometry(dict(sm.config), Path(sm.output.json).parent)
+        sets = tuple(sm.params.sets)
+        out = Path(sm.output.json).parent if "fem" in sets else Path(sm.output.json).parent.parent
+        info = write_geometry(dict(sm.config), out, sets)
         Path(sm.log[0]).parent.mkdir(parents=True, exist_ok=True)
         Path(sm.log[0]).write_text("\n".join(summary_lines(info)) + "\n")
     else:

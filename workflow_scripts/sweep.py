@@ -22,16 +22,19 @@ import yaml
 
 from workflow_scripts.atomic import write_csv_atomic
 from workflow_scripts.config import deep_merge
+from workflow_scripts.geometry import DEM_GEOMETRY_KEYS
 
 #: Config keys each shareable stage depends on (dotted paths). A stage's folder hash covers these
 #: and the keys of the stages upstream of it.
 STAGE_DEPENDENCIES: dict[str, list[str]] = {
-    "geometry": ["geometry", "dem.gap"],
-    "dem": ["geometry", "operation", "dem", "seed", "coarse_graining.width_over_radius"],
+    # the DEM machine: not the FEM gap (geometry.DEM_GEOMETRY_KEYS), so a gap sweep reuses the DEM;
+    # the FEM set of the geometry is cheap and built per case
+    "dem_geometry": list(DEM_GEOMETRY_KEYS),
+    "dem": ["operation", "dem", "seed", "coarse_graining.width_over_radius"],
     "bridge": ["steady_state", "coarse_graining", "regrid", "fem.mesh", "fem.dimension",
                "fem.inlet_relative_density"],
 }
-STAGE_UPSTREAM = {"geometry": [], "dem": ["geometry"], "bridge": ["geometry", "dem"]}
+STAGE_UPSTREAM = {"dem_geometry": [], "dem": ["dem_geometry"], "bridge": ["dem_geometry", "dem"]}
 SHAREABLE_STAGES = tuple(STAGE_DEPENDENCIES)
 _CASE_NAME = "^[A-Za-z0-9][A-Za-z0-9_.-]*$"
 
@@ -111,7 +114,9 @@ def stage_dirs(cfg: Mapping) -> dict[str, str]:
     """
     scene = cfg["scene"]
     if not cfg.get("case"):
-        return {s: f"results/{scene}/{s}" for s in SHAREABLE_STAGES}
+        plain = {s: f"results/{scene}/{s}" for s in SHAREABLE_STAGES}
+        plain["dem_geometry"] = f"results/{scene}/geometry"   # next to the FEM set, in dem/
+        return plain
     return {s: f"results/{scene}/shared/{s}-{stage_key(cfg, s)}" for s in SHAREABLE_STAGES}
 
 
