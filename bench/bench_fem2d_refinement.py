@@ -1,15 +1,18 @@
 """Mesh-refinement study of the plane-strain FEM (DESIGN §9): peak roll pressure and gap density on
-three meshes, each halving the element size (inlet_ny - 1 and fem.mesh.n_axial doubled), and the
-observed order p = log2(|f1 - f2| / |f2 - f3|) with the Richardson estimate of the limit.
+three meshes, each dividing the element size by --ratio (inlet_ny - 1 and fem.mesh.n_axial scaled),
+and the observed order p = log(|f1 - f2| / |f2 - f3|) / log(ratio) with the Richardson limit.
 
     python bench/bench_fem2d_refinement.py [--scene uniform-feed] [--levels 3] [--out results/bench/fem2d_refinement.csv]
+    python bench/bench_fem2d_refinement.py --inlet-ny 9 --n-axial 12 --ratio 1.5   # 9x12, 13x18, 19x27
 
 Runs serially (one FreeFEM at a time); wall time, DOFs, iterations and convergence flags are
 recorded per level, so a level whose spin-up did not reach mass balance is visible in the table
 (its numbers are not a converged solution and the order is then reported as not meaningful).
-The quantities are those of the spin-up's steady state: each level records a single physical-time
-step after it (fem.time.screw_periods = step / T_S), because the recorded physical-time run leaves
-the steady state within a few tenths of a second (known issue, tests/test_fem2d_steady.py).
+The quantities are those of the spin-up's steady state (the uniform-feed scene runs fem.time.mode
+steady), because the recorded physical-time run leaves it (issue #9, tests/test_fem2d_steady.py).
+Measured on a loaded 2-core VM: 11 x 16 (1.6k velocity DOFs) 40 s, 21 x 32 (6.2k) 170 s; 41 x 64
+did not finish within the 8-minute cap of a single run (62 spin-up steps in 7 min), and 7 x 8 is too
+coarse (its spin-up leaves (0, 1)); hence the 1.5-ratio sequence 9 x 12, 13 x 18, 19 x 27.
 """
 import argparse
 import json
@@ -40,6 +43,8 @@ def main(argv=None) -> int:
     ap.add_argument("--scene", default="uniform-feed")
     ap.add_argument("--overlay", action="append", default=[], help="extra YAML overlays")
     ap.add_argument("--levels", type=int, default=3)
+    ap.add_argument("--ratio", type=float, default=2.0,
+                    help="refinement ratio between levels (inlet_ny - 1 and n_axial scale by it; must stay integers)")
     ap.add_argument("--inlet-ny", type=int, default=11, help="coarsest inlet_ny (odd)")
     ap.add_argument("--n-axial", type=int, default=16, help="coarsest roll-arc segments")
     ap.add_argument("--feed-velocity", type=float, default=2e-3, help="m/s uniform feed (rho_gap 0.573)")
@@ -49,8 +54,11 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     rows = []
     for level in range(args.levels):
-        ny = (args.inlet_ny - 1) * 2 ** level + 1
-        na = args.n_axial * 2 ** level
+        fy, fa = (args.inlet_ny - 1) * args.ratio ** level, args.n_axial * args.ratio ** level
+        if abs(fy - round(fy)) > 1e-9 or abs(fa - round(fa)) > 1e-9:
+            raise SystemExit(f"--ratio {args.ratio}: level {level} needs inlet_ny - 1 = {fy:g} and n_axial = {fa:g}, "
+                             "not integers; choose coarsest sizes divisible by the ratio's denominator")
+        ny, na = int(round(fy)) + 1, int(round(fa))
         cfg = validate_config(load_config(args.scene, *args.overlay, {
             "feed": {"source": "uniform", "uniform_velocity": args.feed_velocity},
             "fem": {"dimension": 2, "mesh": {"inlet_ny": ny, "n_axial": na}, "output": {"vtk_every": 0},
@@ -77,7 +85,7 @@ def main(argv=None) -> int:
     if len(rows) >= 3:
         converged = bool(table["spinup_converged"].all() and (table["nonconverged_steps"] == 0).all())
         for key in ("peak_pressure_Pa", "gap_density"):
-            p, lim = observed_order(*table[key].iloc[-3:])
+            p, lim = observed_order(*table[key].iloc[-3:], ratio=args.ratio)
             print(f"{key}: observed order {p:.3g}, Richardson limit {lim:.6g}"
                   + ("" if converged else "  (NOT meaningful: some level did not converge)"))
     return 0

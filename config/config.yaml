@@ -186,6 +186,9 @@ fem:
   inlet_relative_density: 0.30   # - (Mazor §2.4: tapped 0.47 g/cm^3 / true 1.56 g/cm^3)
   friction_roll: 0.40       # - Coulomb (Mazor §2.4)
   friction_cheek: 0.40      # - Coulomb (Mazor §2.4)
+  # 3-D: friction of the chamber walls (top/bottom y = +-w/2 and the tapered side walls, z1..z2), which
+  # Mazor does not give; default (absent) = friction_cheek, the plane-strain DECISION (stationary steel)
+  # friction_chamber_3d: 0.40
   # Plane strain (dimension 2): the chamber walls y = +-w/2 (z1..z2) take friction_cheek (DECISION:
   # stationary steel like the cheek plates); the cheek plates themselves are out of plane.
   outlet: traction_free     # traction_free | roll_speed: outlet at the narrowest gap (2-D; see freefem/plane_strain/forms.idp)
@@ -194,11 +197,25 @@ fem:
     inlet_ny: 61            # FEM inlet nodes across y (2-D: odd keeps the mesh mirror-symmetric about y = 0)
     n_axial: 40             # element layers from z1 to the gap (2-D: segments along each roll arc, z2..z4)
     roll_grading: 8.0       # -, 2-D: roll-arc segment length at the entry / at the gap (geometric in angle)
+    # 3-D (issue #6) velocity element P1 | P1b | P2. DECISION P2: on the uniform feed (5 x 7 inlet nodes,
+    # 10 layers) P1 and P1b (same numbers to 6 digits: the bubble does not relieve the volumetric
+    # term) let the gap density overshoot to ~0.9 until a gap cell reached rho = 1; P2 passed the
+    # overshoot as the plane-strain P2 solver does. Cost on the shared 2-core VM, 5 x 7 x 10 layers:
+    # P2 6.7k DOFs 0.20 s per linear solve (~13 per step, 7 s per step), P1b 4.8k 0.03 s, P1 1.2k
+    # 0.0075 s; 7 x 9 x 14 layers: P2 17k DOFs 0.7 s per solve, ~50 s per step.
+    velocity_element_3d: P2
   time:
     step: 0.05              # s, FEM time step (Mazor ribbon slices every 0.05 s)
     screw_periods: 3        # screw periods simulated before recording stops
     spinup_step: 2.0        # s, largest (local) pseudo-time step of the spin-up to the mean-feed steady state (0.5: 97 steps, 2: 57 at CI size)
-    spinup_cfl: 1.0         # -, spin-up local pseudo-time step per cell = this x h / max(|u|, plug speed), capped by spinup_step
+    # -, spin-up local pseudo-time step per cell = this x h / max(|u|, plug speed), capped by spinup_step.
+    # DECISION (issue #9): 0.5, not 1. The density enters the mean stress explicitly (pCap(rho^n); only
+    # dt K_t (div u - div u^n) is implicit, freefem/plane_strain/forms.idp), and at high density (stiff
+    # K_t) that lag sustains an oscillation at CFL 1. Measured (uniform feed 2.65 mm/s, rho_gap 0.76,
+    # 11 x 16 mesh): CFL 1 never met the density-rate criterion in 200 steps (a +-1 % oscillation of the
+    # centre-line density just upstream of the gap, period ~6 steps); CFL 0.5 converged in 90 steps
+    # (21 x 24: 241 steps). At rho_gap 0.57 (21 x 24): 114 steps at 0.5, ~85 at 1.
+    spinup_cfl: 0.5
     # steady: the steady state under the period-mean inlet is the result (exact for a one-phase
     # feed; loses the screw-period variation of a DEM feed). periodic: then run fem.time.screw_periods
     # in physical time with the periodic inlet (its stability is an open problem, issue #9).

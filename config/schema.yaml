@@ -246,6 +246,7 @@ properties:
       inlet_relative_density: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
       friction_roll: {$ref: "#/$defs/nonnegative", maximum: 2}
       friction_cheek: {$ref: "#/$defs/nonnegative", maximum: 2}
+      friction_chamber_3d: {$ref: "#/$defs/nonnegative", maximum: 2, description: "-, 3-D: Coulomb friction of the chamber walls z1..z2 (absent: fem.friction_cheek)"}
       mesh:
         type: object
         additionalProperties: false
@@ -254,6 +255,7 @@ properties:
           inlet_ny: {type: integer, minimum: 2, maximum: 1000}
           n_axial: {type: integer, minimum: 2, maximum: 2000}
           roll_grading: {type: number, exclusiveMinimum: 1, maximum: 1000, default: 8.0, description: "-, 2-D: roll-arc segment length at the entry / at the gap"}
+          velocity_element_3d: {enum: [P1, P1b, P2], default: P2, description: "3-D velocity finite element (freefem/compaction3d): P2, P1b mini element, P1 (cheapest; overshoots to rho = 1 at the gap)"}
       outlet: {enum: [traction_free, roll_speed], default: traction_free, description: "2-D outlet at the narrowest gap: traction-free or u_z = omega R"}
       time:
         type: object
@@ -262,7 +264,7 @@ properties:
           step: {$ref: "#/$defs/positive", description: "s"}
           screw_periods: {$ref: "#/$defs/positive"}
           spinup_step: {type: number, exclusiveMinimum: 0, maximum: 100, default: 2.0, description: "s, largest spin-up pseudo-time step"}
-          spinup_cfl: {type: number, minimum: 0, maximum: 1000, default: 1.0, description: "-, spin-up local pseudo-time step = this x cell size / max(|u|, plug speed); 0 = uniform spinup_step"}
+          spinup_cfl: {type: number, minimum: 0, maximum: 1000, default: 0.5, description: "-, spin-up local pseudo-time step = this x cell size / max(|u|, plug speed) (transport CFL number); 0 = uniform spinup_step"}
           record_mass_tolerance: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.01, description: "-, largest relative mass imbalance of a recorded step of a one-phase (steady) feed"}
           mode: {enum: [steady, periodic], default: periodic, description: "steady = spin-up steady state under the period-mean feed is the result; periodic = also the recorded physical-time run"}
           spinup_max_steps: {type: integer, minimum: 1, maximum: 100000, default: 200, description: "spin-up steps before the run counts as not steady"}

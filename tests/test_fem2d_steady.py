@@ -3,9 +3,14 @@
 Physical acceptance tests on the steady state the spin-up reaches for a uniform feed: mass in =
 mass out within 1 %, gap density within 2 % of the a-priori mass balance, fields symmetric about
 y = 0 for a symmetric feed, and a steady state that does not depend on the pseudo-time step.
-The recorded physical-time run that follows the spin-up leaves that steady state within a few
-tenths of a second (known problem, see the FEM stage report); that is a strict xfail below, so the
-day it holds, pytest reports XPASS as a failure and the marker must go.
+At a realistic ribbon density (feed 2.65 mm/s, rho_gap 0.76, issue #9) the spin-up converges too.
+The recorded physical-time run leaves the spun-up state (issue #9, open): for the under-fed rolls
+(rho_gap 0.57; the feed zone is dilated to ~0.15-0.28 < rho_in to pass the small inflow) the nip
+densifies and draws more than the inflow, faster with a smaller time step (0.05 s: rho_gap 0.63 at
+t = 0.5 s; 0.0125 s: 0.70), so it is an instability of the model's state in physical time, not a
+time-step error; at rho_gap 0.76 the same drift is slower (0.2 % in 0.5 s, 3 % mass imbalance by
+1.25 s). It is a strict xfail below, so the day it holds, pytest reports XPASS as a failure and the
+marker must go.
 """
 import shutil
 
@@ -22,31 +27,34 @@ pytestmark = [pytest.mark.tool,
               pytest.mark.skipif(shutil.which("FreeFem++") is None, reason="FreeFem++ not installed")]
 
 FEED = 2e-3   # m/s: rho_gap = 0.573 by the mass balance
+FEED_DENSE = 2.65e-3   # m/s: rho_gap = 0.759, a realistic ribbon density (issue #9)
 
 
-def steady_config(screw_periods=0.08, **time):
+def steady_config(screw_periods=0.08, feed=FEED, **time):
     # coarse mesh (11 inlet nodes, 16 roll-arc segments); 0.08 screw periods = 2 recorded steps
     return validate_config(load_config({
         "scene": "femsteady",
-        "feed": {"source": "uniform", "uniform_velocity": FEED},
+        "feed": {"source": "uniform", "uniform_velocity": feed},
         "fem": {"dimension": 2, "mesh": {"inlet_ny": 11, "n_axial": 16},
                 "time": {"screw_periods": screw_periods, "spinup_max_steps": 200, **time},
                 "solver": {"max_iterations": 60, "tolerance": 1e-4},
                 "output": {"vtk_every": 0}}}))
 
 
-def run_steady(cfg, out, require_steady=True):
+def run_steady(cfg, out, require_steady=True, feed=FEED):
     nodes = fem_inlet_nodes(cfg)
-    times, vz = uniform_feed(nodes, FEED)
+    times, vz = uniform_feed(nodes, feed)
     write_inlet_velocity(out / "inlet_velocity.txt", nodes, times, vz, 1.25)
     return run_fem(cfg, out / "inlet_velocity.txt", out / "fem", require_steady=require_steady)
 
 
 @pytest.fixture(scope="module")
 def steady_run(tmp_path_factory):
+    # fem.time.mode steady: the spun-up state is the result (the recorded physical-time run of this
+    # under-fed state drifts, see the xfail below); require_steady: the stage refuses a spin-up that
+    # did not converge
     out = tmp_path_factory.mktemp("steady")
-    # require_steady: the stage itself refuses a run that is not steady
-    summary = run_steady(steady_config(), out, require_steady=True)
+    summary = run_steady(steady_config(mode="steady"), out, require_steady=True)
     return out / "fem", summary
 
 
@@ -105,25 +113,48 @@ def test_steady_state_does_not_depend_on_the_pseudo_time_step(steady_run, tmp_pa
     # by about that, so 3e-3 relative on rho_gap and 1 % on the peak pressure (p_b rises ~6 %
     # per 1 % of density near 0.57).
     _, s1 = steady_run
-    s2 = run_steady(steady_config(spinup_step=0.5), tmp_path)
+    s2 = run_steady(steady_config(spinup_step=0.5, mode="steady"), tmp_path)
     assert s2["spinup_steps"] != s1["spinup_steps"]
     assert s2["gap_density"] == pytest.approx(s1["gap_density"], rel=3e-3)
     assert s2["peak_pressure_Pa"] == pytest.approx(s1["peak_pressure_Pa"], rel=0.01)
 
 
 @pytest.mark.xfail(strict=True, raises=FemError,
-                   reason="the recorded physical-time run leaves the spin-up steady state "
-                          "(gap density 0.57 -> 0.66 within ~0.7 s, mass out up to 16 % above in)")
-def test_recorded_run_stays_steady_over_a_screw_period(tmp_path):
-    run_steady(steady_config(screw_periods=1.0), tmp_path, require_steady=True)
+                   reason="under-fed rolls (rho_gap 0.57): the recorded physical-time run leaves the "
+                          "spin-up steady state (gap density 0.57 -> 0.63 within 0.5 s, faster with a "
+                          "smaller time step: an instability of the model's state, issue #9)")
+def test_underfed_recorded_run_stays_steady(tmp_path):
+    # 0.4 screw periods = 10 steps of 0.05 s: enough to exceed the 1 % per-step mass tolerance
+    run_steady(steady_config(screw_periods=0.4), tmp_path, require_steady=True)
 
 
-def test_steady_mode_writes_the_spun_up_state_once(tmp_path):
-    """fem.time.mode = steady: the steady state under the period-mean feed is the result, written
-    as one record at t = 0; it satisfies the same mass balance as the spin-up (1 %, 2 %)."""
-    cfg = steady_config(mode="steady")
-    s = run_steady(cfg, tmp_path)
-    gap = pd.read_csv(tmp_path / "fem" / "gap.csv")
-    assert len(gap) == 1 and gap["time"].iloc[0] == 0.0 and s["steps"] == 1
+@pytest.fixture(scope="module")
+def dense_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("dense")
+    cfg = steady_config(feed=FEED_DENSE, mode="steady")
+    summary = run_steady(cfg, out, require_steady=True, feed=FEED_DENSE)
+    return out / "fem", summary
+
+
+def test_spinup_converges_at_a_realistic_ribbon_density(dense_run):
+    # issue #9: rho_gap 0.76 did not converge with spinup_cfl 1 (a centre-line density oscillation
+    # just upstream of the gap, 200 steps); with 0.5 it takes ~90 steps here
+    out, s = dense_run
+    assert s["gap_density_mass_balance"] == pytest.approx(0.759, abs=1e-3)
+    assert s["spinup_converged"] and s["spinup_steps"] < 200
+    # the same 1 % and 2 % as at rho_gap 0.57 (forward slip past the neutral point: a fraction of a percent)
     assert s["mass_relative_difference"] < 0.01
-    assert abs(s["gap_density"] / s["gap_density_mass_balance"] - 1) < 0.02
+    assert s["gap_density"] == pytest.approx(s["gap_density_mass_balance"], rel=0.02)
+    # symmetric feed, mirror-symmetric mesh: the dense nip stays symmetric (as at 0.57, 1e-6 of the peak)
+    prof = pd.read_csv(out / "roll_profile.csv")
+    top = prof[prof["roll"] == "top"].sort_values("angle_deg")
+    bot = prof[prof["roll"] == "bottom"].sort_values("angle_deg")
+    np.testing.assert_allclose(top["pressure"], bot["pressure"], rtol=0, atol=1e-6 * top["pressure"].abs().max())
+
+
+def test_steady_mode_writes_the_spun_up_state_once(steady_run):
+    """fem.time.mode = steady: the steady state under the period-mean feed is the result, written
+    as one record at t = 0 (the other tests check its mass balance)."""
+    out, s = steady_run
+    gap = pd.read_csv(out / "gap.csv")
+    assert len(gap) == 1 and gap["time"].iloc[0] == 0.0 and s["steps"] == 1

@@ -18,8 +18,13 @@ deviatoric stress is non-dilatant viscoplastic with the cap's largest shear stre
 each step adds the implicit volumetric term dt K_t (div u - div u^n), K_t = rho dp_b/drho, which
 vanishes at a steady state (so the steady state does not depend on dt). Coulomb friction uses the
 penalty contact reaction. Anderson-accelerated Picard per step, implicit conservative upwind
-density transport, spin-up in pseudo-time with local steps (about one cell transit each) to the
-steady state of the period-mean feed, then the recorded run in physical time. Details and the
+density transport, spin-up in pseudo-time with local steps (half a cell transit each,
+fem.time.spinup_cfl: at CFL 1 the high-density nip kept oscillating, issue #9) to the steady state
+of the period-mean feed, then the recorded run in physical time (fem.time.mode periodic).
+Physical-time behaviour (issue #9, measured on the uniform feed): near the rolls' capacity
+(rho_gap 0.76) the recorded run stays at the spun-up steady state; for under-fed rolls (rho_gap 0.57,
+the feed zone dilated below the inlet density) it drifts away, faster with a smaller time step, i.e.
+the model's state itself is unstable in physical time there (not a time-step error). Details and the
 remaining decisions are in the .idp files' headers (freefem/plane_strain/flowrule.idp, forms.idp).
 
 Standalone::
@@ -297,6 +302,16 @@ def run_fem(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: str 
     balance = check_feed(cfg, nodes, times, vz, period, dimension=dim)   # raises FeedRejected
     params = fem_parameters(cfg, inlet_file)
     params.update(material_parameters(cfg))
+    # DECISION (periodic feeds whose single phases the rolls could not take, e.g. a one-turn coarse
+    # DEM feed asking rho_gap 0.01 ... 2.6 per phase): only the period mean is a condition (checked
+    # above, DESIGN §6); the powder in the nip buffers the phases. Such a feed is reported here, and
+    # the physical-time run stops with an error if the density leaves (0, 1) at any step (no clipping).
+    lo, hi = balance["gap_density_required_min_phase"], balance["gap_density_required_max_phase"]
+    if params["nRecord"] > 0 and (hi >= 1.0 or lo < balance["inlet_relative_density"]):
+        print(f"rollsim FEM warning: single inlet phases ask a gap density {lo:.3g} ... {hi:.3g}, outside "
+              f"(fem.inlet_relative_density = {balance['inlet_relative_density']}, 1); only the period mean "
+              f"{balance['gap_density_required']:.3g} must lie inside (DESIGN §6). The recorded run stops "
+              f"if the density leaves (0, 1).", file=sys.stderr)
     if _get(cfg["fem"]["time"], "prefill_nip", True):
         params["rhoInitialGap"] = float(balance["gap_density_required"])
     run_dir = out_dir / "run"

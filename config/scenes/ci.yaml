@@ -8,10 +8,14 @@ compaction:
   model: fem
 fem:
   dimension: 2
-  # (owner: FEM stage) CI resolution: 21 inlet nodes (3 mm), 24 graded roll-arc segments; one screw
-  # period recorded. The barotropic-cap spin-up needs ~100-150 steps here (uniform feed, 40-90 s).
+  # (owner: FEM stage) CI resolution: 21 inlet nodes (3 mm), 24 graded roll-arc segments. The
+  # barotropic-cap spin-up (fem.time.spinup_cfl 0.5) needs ~110 steps here on a uniform feed at
+  # rho_gap 0.57 (65 s on a loaded 2-core VM) and ~240 at rho_gap 0.76 (140 s).
+  # Open (issue #9): on this scene's DEM feed (period mean rho_gap 0.63, profile 5-15 mm/s across y)
+  # the spin-up does not converge yet: the Picard iteration stagnates at residuals 1.2-1.8e-4 (above
+  # fem.solver.tolerance) and the mass imbalance wanders by +-5 % over ~50-step cycles.
   mesh: {inlet_ny: 21, n_axial: 24}
-  # steady: the period-mean DEM feed (the physical-time periodic run is unstable, issue #9)
+  # steady: the period-mean DEM feed (the physical-time run leaves the spun-up state, issue #9)
   time: {mode: steady, screw_periods: 1, spinup_max_steps: 300}
   solver: {tolerance: 1.0e-4, max_iterations: 40}
   output: {vtk_every: 5}
@@ -21,14 +25,18 @@ fem:
 # r = 2.0 mm particles (size_scale 2.22) no longer fit the 2 mm flight-casing clearance, so the
 # barrel is widened to R_C = 2.23 cm (clearance 4.8 mm > d_max 4.4 mm, the paper's criterion), and
 # the DEM gap is widened with the particles (about 2 d, as the paper's 0.36 cm for 0.18 cm).
+operation:
+  roll_rpm: 27           # rpm, see geometry.rolls.gap below (the DEM rolls turn at it too)
 geometry:
   screw: {length: 0.06}
   casing: {radius: 0.0223}
-  # DECISION: the FEM gap is the DEM gap (dem.gap, widened with the coarse particles): the FEM
-  # presses the powder through the same machine the DEM fed it through. With the plane-strain inlet
-  # carrying the DEM flow per roll width (inlet.plane_strain_inlet_velocity) the mass balance then
-  # asks rho_gap ~0.63 (DESIGN §6; at the paper's 2 mm it would be > 1, refused).
-  rolls: {gap: 0.009}
+  # DECISION (FEM regime): the coarse DEM delivers ~5x the paper's flow per roll width. The FEM keeps
+  # the paper's 2 mm gap and the rolls turn faster (operation.roll_rpm 27, above) so the a-priori
+  # balance asks rho_gap ~0.63 (DESIGN §6). Measured: at the DEM gap (9 mm, rolls 6 rpm) the same
+  # rho_gap did not converge (Picard stalled, mass imbalance wandering +-5 %); at 2 mm and 27 rpm the
+  # ci feed converged in ~130 spin-up steps (80 s), because the rate-independent flow problem
+  # at 2 mm / 27 rpm is the uniform-feed scene's regime scaled in velocity.
+  rolls: {gap: 0.002}
   hopper: {z_start: 0.004, length: 0.02, height: 0.04}
   mesh: {flight_segments_per_turn: 20}
 dem:

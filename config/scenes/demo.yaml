@@ -7,8 +7,9 @@ compaction:
   model: fem
 fem:
   dimension: 2
-  # CI resolution and steady mode as in ci.yaml: the period-mean DEM feed (the physical-time
-  # periodic run is unstable, issue #9), 4.8k velocity DOFs.
+  # CI resolution and steady mode as in ci.yaml: the period-mean DEM feed (the physical-time run
+  # leaves the spun-up state, issue #9), 4.8k velocity DOFs. The DEM-fed spin-up convergence is
+  # still open (see ci.yaml).
   mesh: {inlet_ny: 21, n_axial: 24}
   time: {mode: steady, screw_periods: 1, spinup_max_steps: 300}
   solver: {tolerance: 1.0e-4, max_iterations: 40}
@@ -16,14 +17,18 @@ fem:
 # ---- DEM (owner: DEM stage). The ci particles (r_P = 2.0 mm, E = 8e6 Pa; see ci.yaml for why the
 # barrel and gap are widened; gap 1.0 cm here) with a 4-pitch screw, 1.2 s of transient and 4
 # recorded turns (DEM to 6.25 s: steady by ~1.7 s, so the bridge records 3 whole turns from 2.5 s).
+operation:
+  roll_rpm: 30           # rpm, see geometry.rolls.gap below (the DEM rolls turn at it too)
 geometry:
   screw: {length: 0.078}
   casing: {radius: 0.0223}
-  # DECISION: the FEM gap is the DEM gap (dem.gap, widened with the coarse particles): the FEM
-  # presses the powder through the same machine the DEM fed it through. With the plane-strain inlet
-  # carrying the DEM flow per roll width (inlet.plane_strain_inlet_velocity) the mass balance then
-  # asks rho_gap ~0.67 (DESIGN §6; at the paper's 2 mm it would be > 1, refused).
-  rolls: {gap: 0.010}
+  # DECISION (FEM regime): the coarse DEM delivers ~5x the paper's flow per roll width. The FEM keeps
+  # the paper's 2 mm gap and the rolls turn faster (operation.roll_rpm 30, above) so the a-priori
+  # balance asks rho_gap ~0.67 (DESIGN §6). Measured: at the DEM gap (9 mm, rolls 6 rpm) the same
+  # rho_gap did not converge (Picard stalled, mass imbalance wandering +-5 %); at 2 mm and 27 rpm the
+  # ci feed converged in ~130 spin-up steps (80 s), because the rate-independent flow problem
+  # at 2 mm / 27 rpm is the uniform-feed scene's regime scaled in velocity.
+  rolls: {gap: 0.002}
   hopper: {z_start: 0.004, length: 0.025, height: 0.045}
   mesh: {flight_segments_per_turn: 20}
 dem:

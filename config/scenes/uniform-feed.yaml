@@ -12,8 +12,9 @@ compaction:
 fem:
   dimension: 2
   # A one-phase feed: the steady state is the answer (fem.time.mode steady; the physical-time run
-  # about it is unstable, issue #9). Mesh: 21 inlet nodes, 24 graded roll-arc segments (4.8k
-  # velocity DOFs), the level at which the plane-strain solver converges in about a minute.
+  # leaves it: the under-fed nip densifies and draws more than the inflow, faster with a smaller
+  # time step, issue #9). Mesh: 21 inlet nodes, 24 graded roll-arc segments (4.8k velocity DOFs):
+  # the fem_solve converges in ~110 spin-up steps, 65 s on a loaded 2-core VM.
   mesh: {inlet_ny: 21, n_axial: 24}
   time: {mode: steady, screw_periods: 1, spinup_max_steps: 300}
   solver: {tolerance: 1.0e-4, max_iterations: 40}
