@@ -9,6 +9,7 @@ and that a rerun has nothing to do. The two DEMs run side by side on the CI's 2 
 """
 import json
 import math
+import re
 
 import pandas as pd
 import pytest
@@ -72,7 +73,7 @@ def test_more_feed_gives_a_denser_ribbon_and_one_summary_table(sweep):
     # the DEM machine (same for both speeds) was built once, in a shared folder named by its config hash
     shared = [p.name for p in (res / "shared").iterdir()]
     assert sum(name.startswith("dem_geometry-") for name in shared) == 1
-    assert sum(name.startswith("dem-") for name in shared) == 2
+    assert sum(re.fullmatch(r"dem-[0-9a-f]{10}", name) is not None for name in shared) == 2   # (+ *_work)
 
 
 def test_rerunning_the_sweep_has_nothing_to_do(sweep):

@@ -101,8 +101,10 @@ def plot_gap_history(gap: pd.DataFrame, mass: pd.DataFrame, summary: dict, path:
         ax.ticklabel_format(axis="y", useOffset=False)
     if marker:   # a single record: absolute scales, so equal in/out and top/bottom read as equal
         axes[0].set_ylim(0, 1)
-        axes[1].set_ylim(bottom=0)
-        axes[2].set_ylim(bottom=0)
+        top_p = float(per_time[["p_top", "p_bottom"]].to_numpy().max()) / 1e6
+        top_m = float(mass[["mass_in", "mass_out"]].to_numpy().max())
+        axes[1].set_ylim(0, 1.15 * top_p if top_p > 0 else 1.0)
+        axes[2].set_ylim(0, 1.15 * top_m if top_m > 0 else 1.0)
     fig.savefig(path, dpi=120)
     plt.close(fig)
 

@@ -1,8 +1,8 @@
 """FEM compaction stage: parameters for FreeFEM, the run, and the checked output tables (DESIGN §6).
 
 Plane strain (fem.dimension = 2) runs ``freefem/plane_strain/compaction2d.edp`` in the (y, z)
-section normal to the roll axis; the 3-D solver is a later milestone and is refused here with a
-clear message. Steps:
+section normal to the roll axis; fem.dimension = 3 hands over to the 3-D solver
+(workflow_scripts.fem3d_stage, freefem/compaction3d, same contract). Steps:
 
 1. the a-priori mass balance (workflow_scripts.mass_balance) refuses a feed the rolls cannot take
    or that starves them, before anything is solved;
@@ -47,7 +47,7 @@ import pandas as pd
 from workflow_scripts.config import REPO_ROOT, load_config
 from workflow_scripts.freefem import FREEFEM_DIR, run_freefem, write_params_idp
 from workflow_scripts.inlet import read_inlet_velocity, screw_period
-from workflow_scripts.mass_balance import check_feed, roll_surface_speed
+from workflow_scripts.mass_balance import check_feed
 from workflow_scripts.atomic import write_csv_atomic, write_json_atomic
 
 SCRIPT_2D = FREEFEM_DIR / "plane_strain" / "compaction2d.edp"
@@ -294,9 +294,12 @@ def run_fem(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: str 
     :class:`FemError` after writing the tables (the raw ones stay in ``<out>/run`` either way).
     """
     dim = int(cfg["fem"]["dimension"])
+    if dim == 3:   # the 3-D solver (freefem/compaction3d), same contract
+        from workflow_scripts.fem3d_stage import run_fem3d
+
+        return run_fem3d(cfg, inlet_file, out_dir, log=log, echo=echo, require_steady=require_steady)
     if dim != 2:
-        raise FemError("fem.dimension = 3: the 3-D solver does not exist yet (issue #6); "
-                       "use fem.dimension: 2 (plane strain)")
+        raise FemError(f"fem.dimension = {dim}: must be 2 (plane strain) or 3")
     out_dir = Path(out_dir)
     nodes, times, vz, period = read_inlet_velocity(inlet_file)
     balance = check_feed(cfg, nodes, times, vz, period, dimension=dim)   # raises FeedRejected

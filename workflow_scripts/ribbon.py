@@ -305,6 +305,13 @@ def plot_ribbon(s, x, rho, pressure, edges: pd.DataFrame, outdir: Path) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
     for ax, data, label, cmap in ((axes[0], rho, "relative density [-]", "viridis"),
                                   (axes[1], pressure / 1e6, "roll pressure [MPa]", "magma")):
+        if s.size == 1:   # one slice (a steady state): the ribbon is this profile along its length
+            ax.plot(x * 100, data[0], "o-" if x.size > 1 else "o")
+            ax.set_xlabel("x across the width [cm]")
+            ax.set_ylabel(label)
+            ax.set_title("one slice (steady state): uniform along the ribbon", fontsize=9)
+            ax.grid(alpha=0.3)
+            continue
         if x.size > 1:
             im = ax.pcolormesh(x * 100, s * 100, data, shading="nearest", cmap=cmap)
             ax.set_xlabel("x across the width [cm]")

@@ -1,0 +1,126 @@
+"""Mesh-refinement study and cost benchmark of the 3-D FEM (DESIGN §9, issue #6) on the uniform feed.
+
+    python bench/bench_fem3d_refinement.py [--levels 3] [--element P1b] [--out results/bench/fem3d_refinement.csv]
+
+Three meshes of the scene uniform-feed-3d, each halving the cell size in every direction
+((inlet_nx - 1), (inlet_ny - 1) and fem.mesh.n_axial doubled), run serially (one FreeFEM at a
+time). Per level: DOFs, tetrahedra, spin-up steps, nonlinear iterations per step, seconds per linear
+solve, wall time, gap density against the 3-D mass balance, mass imbalance, peak pressure and
+whether the spin-up converged; with three converged levels the observed order
+p = log2(|f1 - f2| / |f2 - f3|) and the Richardson limit. A level that did not converge is recorded
+as such (its numbers are no solution; the order is then not reported).
+``--straight`` runs the chamber without the side-wall taper (the case that converges today).
+CI runs only the coarsest level, in tests/test_fem3d_uniform.py. Cost grows fast: the P2 level 1
+(9 x 13 inlet nodes, 20 layers) has ~50k velocity DOFs, several seconds per linear solve here.
+"""
+import argparse
+import json
+import math
+import re
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+
+from workflow_scripts.config import load_config
+from workflow_scripts.fem3d_stage import run_fem3d
+from workflow_scripts.inlet import make_feed, write_inlet_velocity
+from workflow_scripts.validation import validate_config
+
+
+def observed_order(f1: float, f2: float, f3: float, ratio: float = 2.0) -> tuple[float, float]:
+    """(order, Richardson limit) from three values on meshes refined by ``ratio`` each time."""
+    d12, d23 = f1 - f2, f2 - f3
+    if d23 == 0 or d12 == 0 or (d12 / d23) <= 0:
+        return float("nan"), float("nan")
+    p = math.log(abs(d12 / d23)) / math.log(ratio)
+    return p, f3 - d23 / (ratio ** p - 1.0)
+
+
+def partial_counts(work: Path) -> dict:
+    """DOFs, steps and iterations of a run that stopped early (from its log and steps.csv)."""
+    out = {}
+    log = work / "fem.log"
+    if log.exists():
+        m = re.search(r"mesh: (\d+) vertices, (\d+) tetrahedra, velocity DOFs (\d+)", log.read_text())
+        if m:
+            out.update(tetrahedra=int(m.group(2)), velocity_dofs=int(m.group(3)))
+    steps = work / "fem" / "run" / "steps.csv"
+    if steps.exists() and steps.stat().st_size > 0:
+        st = pd.read_csv(steps)
+        out.update(spinup_steps=int(len(st)), mean_spinup_iterations=float(st["iterations"].mean()),
+                   last_gap_density=float(st["gap_density"].iloc[-1]) if len(st) else float("nan"))
+    return out
+
+
+def run_level(level: int, args) -> dict:
+    nx = (args.inlet_nx - 1) * 2 ** level + 1
+    ny = (args.inlet_ny - 1) * 2 ** level + 1
+    na = args.n_axial * 2 ** level
+    straight = ({"geometry": {"rolls": {"width": 0.06}}, "feed": {"uniform_velocity": 2e-3}}
+                if args.straight else {})
+    cfg = validate_config(load_config(args.scene, *args.overlay, straight, {
+        "fem": {"dimension": 3, "mesh": {"inlet_nx": nx, "inlet_ny": ny, "n_axial": na,
+                                         **({"velocity_element_3d": args.element} if args.element else {})},
+                "output": {"vtk_every": 0}, "time": {"mode": "steady", "spinup_max_steps": args.spinup_max_steps}}}))
+    work = Path(args.work) / f"level{level}"
+    nodes, times, vz, period, meta = make_feed(cfg)
+    write_inlet_velocity(work / "inlet_velocity.txt", nodes, times, vz, period, meta)
+    row = {"level": level, "inlet_nx": nx, "inlet_ny": ny, "n_axial": na,
+           "element": cfg["fem"]["mesh"]["velocity_element_3d"]}
+    t0 = time.perf_counter()
+    try:
+        s = run_fem3d(cfg, work / "inlet_velocity.txt", work / "fem", log=work / "fem.log", require_steady=False)
+    except Exception as exc:   # a failed level is a result of the benchmark, recorded with its reason
+        lines = str(exc).splitlines()
+        reason = next((ln for ln in reversed(lines) if "Error:" in ln), lines[0])
+        row.update(failed=reason.strip()[:300], wall_seconds=time.perf_counter() - t0)
+        row.update(partial_counts(work))
+        return row
+    row.update({k: s[k] for k in ("velocity_dofs", "density_dofs", "tetrahedra", "spinup_steps", "spinup_converged",
+                                  "nonconverged_steps", "gap_density", "gap_density_mass_balance",
+                                  "mass_relative_difference", "peak_pressure_Pa", "roll_force_N",
+                                  "linear_solves", "seconds_per_linear_solve")})
+    row["mean_spinup_iterations"] = sum(s["spinup_iterations_per_step"]) / max(s["spinup_steps"], 1)
+    row["wall_seconds"] = time.perf_counter() - t0
+    return row
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scene", default="uniform-feed-3d")
+    ap.add_argument("--overlay", action="append", default=[], help="extra YAML overlays")
+    ap.add_argument("--levels", type=int, default=3)
+    ap.add_argument("--first-level", type=int, default=0)
+    ap.add_argument("--inlet-nx", type=int, default=5, help="coarsest inlet_nx (odd)")
+    ap.add_argument("--inlet-ny", type=int, default=7, help="coarsest inlet_ny (odd)")
+    ap.add_argument("--n-axial", type=int, default=8, help="coarsest roll-arc layers")
+    ap.add_argument("--element", choices=["P1", "P1b", "P2"], help="velocity element (default: the config's)")
+    ap.add_argument("--spinup-max-steps", type=int, default=300)
+    ap.add_argument("--straight", action="store_true",
+                    help="chamber without the side-wall taper: rolls as wide as the 6 cm chamber, U = 2 mm/s "
+                         "(the case that converges, tests/test_fem3d_uniform.py)")
+    ap.add_argument("--work", default="results/bench/fem3d_refinement")
+    ap.add_argument("--out", default="results/bench/fem3d_refinement.csv")
+    args = ap.parse_args(argv)
+    rows = []
+    for level in range(args.first_level, args.levels):
+        rows.append(run_level(level, args))
+        print(json.dumps(rows[-1]), flush=True)
+    table = pd.DataFrame(rows)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    table.to_csv(args.out, index=False)
+    ok = "spinup_converged" in table and len(rows) >= 3 and bool(table["spinup_converged"].fillna(False).all())
+    if ok:
+        for key in ("peak_pressure_Pa", "gap_density"):
+            p, lim = observed_order(*table[key].iloc[-3:])
+            print(f"{key}: observed order {p:.2f}, Richardson limit {lim:.6g}")
+    else:
+        print("observed order not reported: not every level reached a converged steady state")
+    print(table.to_string(index=False))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

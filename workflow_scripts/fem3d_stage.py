@@ -1,0 +1,289 @@
+"""3-D FEM compaction stage (fem.dimension = 3; DESIGN §6, issue #6).
+
+Runs ``freefem/compaction3d/compaction3d.edp``: the powder between the inlet plane z1 and the
+narrowest gap z4 over the full width (no symmetry plane), bounded by the chamber walls (top/bottom
+y = ±w/2 up to z2, side walls tapering from x = ±w/2 at z1 to the cheek plates at z2), the two
+roll surfaces and the cheek plates x = ±w_R/2. Same formulation as the plane-strain stage
+(``workflow_scripts.fem_stage``, "barotropic cap" flow; headers of freefem/compaction3d/*.idp),
+same steps: a-priori mass balance (3-D: ρ_gap·ωR·g·w_R = ρ_in·∫v_z dA), ``params.idp`` from the
+validated config and the DPC material, FreeFEM, checked raw tables converted to the stage outputs.
+
+Outputs (same files and columns as the 2-D stage, plus what 3-D adds):
+
+* ``gap.csv``: time, x, rho, p_top, p_bottom — one row per gap-line vertex column x across the
+  width (x = the mesh's vertex columns, inlet_nx of them from −w_R/2 to w_R/2); rho(x) is the
+  y-average over the gap of the nodal (lumped-projection) density, p_top/p_bottom the roll contact
+  pressure at the gap line;
+* ``roll_profile.csv``: time, roll, x, angle_deg, pressure, shear — DECISION: every vertex column x
+  (not only the mid-width line), so the pressure along the roll angle is available across the width;
+  the 2-D columns are all there, ``x`` is added;
+* ``mass_flux.csv``: time, mass_in, mass_out [kg/s, whole width];
+* ``summary.json``: the 2-D keys (force/torque per width = total / w_R; mass fluxes "per m" are the
+  whole-width fluxes / w_R so the keys keep their units) plus roll_force_N, roll_torque_N_m,
+  mass_in_kg_per_s, mass_out_kg_per_s, tetrahedra, velocity_element;
+* ``vtk/step_NNNN.vtu`` snapshots for ParaView.
+
+Standalone::
+
+    python -m workflow_scripts.fem3d_stage --scene uniform-feed-3d --inlet results/uniform-feed-3d/inlet/inlet_velocity.txt \\
+        --out results/uniform-feed-3d/fem
+"""
+import argparse
+import json
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+import pandas as pd
+
+from workflow_scripts.atomic import write_csv_atomic, write_json_atomic
+from workflow_scripts.config import load_config
+from workflow_scripts.fem_stage import (FemError, _get, _read_info, end_of_gross_slip, fem_parameters,
+                                        material_parameters, neutral_angle, roll_force_torque)
+from workflow_scripts.freefem import FREEFEM_DIR, run_freefem, write_params_idp
+from workflow_scripts.inlet import fem_inlet_nodes, read_inlet_velocity
+from workflow_scripts.mass_balance import check_feed
+
+SCRIPT_3D = FREEFEM_DIR / "compaction3d" / "compaction3d.edp"
+VELOCITY_ELEMENTS = ("P1", "P1b", "P2")
+
+
+# ------------------------------------------------------------------------------- parameters
+def fem3d_parameters(cfg: Mapping, inlet_file: str | Path) -> dict:
+    """FreeFEM parameters of the 3-D solver (names as in freefem/compaction3d/*.idp, SI units).
+
+    The plane-strain set (fem_stage.fem_parameters: same formulation, same keys) plus the width
+    direction: inletNx inlet nodes across x, cheek plates at x = ±cheekHalf = ±w_R/2.
+    """
+    p = fem_parameters(cfg, inlet_file)
+    mesh = cfg["fem"]["mesh"]
+    nx = int(mesh["inlet_nx"])
+    if nx < 2:
+        raise ValueError(f"fem.mesh.inlet_nx = {nx}: must be >= 2")
+    cheek = 0.5 * float(cfg["geometry"]["rolls"]["width"])
+    if not 0 < cheek <= p["chamberHalf"]:
+        raise ValueError(f"geometry.rolls.width = {2 * cheek} m: must be in (0, geometry.chamber.side = "
+                         f"{2 * p['chamberHalf']} m] (the side walls taper from the chamber to the cheek plates)")
+    p["inletNx"] = nx
+    p["cheekHalf"] = cheek
+    # DECISION: Mazor §2.4 gives Coulomb friction on the rolls and the cheek plates only; the chamber
+    # walls (top/bottom y = ±w/2 and the tapered side walls, z1..z2) take fem.friction_chamber_3d
+    # (default = fem.friction_cheek, the plane-strain choice: stationary steel like the cheek plates)
+    p["muChamber"] = float(_get(cfg["fem"], "friction_chamber_3d", p["muWall"]))
+    return p
+
+
+def velocity_element(cfg: Mapping) -> str:
+    """Velocity finite element of the 3-D solver (fem.mesh.velocity_element_3d, default P2)."""
+    el = str(_get(cfg["fem"]["mesh"], "velocity_element_3d", "P2"))
+    if el not in VELOCITY_ELEMENTS:
+        raise ValueError(f"fem.mesh.velocity_element_3d = {el!r}: must be one of {', '.join(VELOCITY_ELEMENTS)}")
+    return el
+
+
+def write_element_idp(path: Path, element: str) -> Path:
+    """The velocity element as a FreeFEM macro (needed at parse time, so not a params.idp value)."""
+    if element not in VELOCITY_ELEMENTS:
+        raise ValueError(f"velocity element {element!r}: must be one of {VELOCITY_ELEMENTS}")
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(f"// written by rollsim (workflow_scripts/fem3d_stage.py); do not edit\nmacro VelocityFE {element} //\n")
+    os.replace(tmp, path)
+    return path
+
+
+# -------------------------------------------------------------------------- post-processing
+def gap_profile(gap_raw: pd.DataFrame) -> pd.DataFrame:
+    """Across-width density at the gap: for every (step, x) column the trapezoidal mean over y of
+    the nodal density [-]; returns columns step, time, x, rho."""
+    rows = []
+    for (step, t, x), g in gap_raw.groupby(["step", "time", "x"], sort=True):
+        g = g.sort_values("y")
+        y, r = g["y"].to_numpy(), g["rho"].to_numpy()
+        rows.append({"step": step, "time": t, "x": x,
+                     "rho": float(np.trapezoid(r, y) / (y[-1] - y[0])) if len(y) > 1 else float(r[0])})
+    return pd.DataFrame(rows)
+
+
+def width_integral(x: np.ndarray, values: np.ndarray) -> float:
+    """∫ values dx across the roll width (trapezoidal rule on the vertex columns) [unit · m]."""
+    order = np.argsort(x)
+    return float(np.trapezoid(np.asarray(values, float)[order], np.asarray(x, float)[order]))
+
+
+def convert_outputs(run_dir: Path, out_dir: Path, params: Mapping, balance: Mapping,
+                    wall_seconds: float, element: str, threshold: float = 0.95) -> dict:
+    """Check FreeFEM's raw tables and write the stage outputs; returns the summary."""
+    steps = pd.read_csv(run_dir / "steps.csv")
+    roll = pd.read_csv(run_dir / "roll_raw.csv")
+    gap_raw = pd.read_csv(run_dir / "gap_raw.csv")
+    info = _read_info(run_dir / "info.txt")
+    for name, df in (("steps.csv", steps), ("roll_raw.csv", roll), ("gap_raw.csv", gap_raw)):
+        num = df.select_dtypes("number")
+        if num.isna().any().any() or not np.isfinite(num.to_numpy()).all():
+            raise FemError(f"{run_dir / name}: NaN or inf in the FEM output")
+    rec = steps[steps["phase"] == "record"]
+    expected = 1 if int(params.get("steadyOnly", 0)) else int(params["nRecord"])
+    if len(rec) != expected:
+        raise FemError(f"FEM wrote {len(rec)} recorded steps, expected {expected}")
+    width = 2.0 * float(params["cheekHalf"])
+
+    rho_x = gap_profile(gap_raw)
+    gap_rows, prof_rows = [], []
+    nip, neutral, force, torque = [], [], [], []
+    for (step, t), grp in roll.groupby(["step", "time"], sort=True):
+        per_side = {}
+        for side, g in grp.groupby("roll"):
+            f_x, m_x, xs = [], [], []
+            for x, gx in g.groupby("x", sort=True):
+                gx = gx.sort_values("angle_deg")
+                per_side.setdefault(side, {})[x] = float(gx["pressure"].iloc[0])
+                nip.append(end_of_gross_slip(gx["angle_deg"], gx["shear"], gx["pressure"], params["muRoll"], threshold))
+                neutral.append(neutral_angle(gx["angle_deg"], gx["shear"]))
+                f, m = roll_force_torque(gx["angle_deg"], gx["pressure"], gx["shear"], params["rollRadius"])
+                f_x.append(f); m_x.append(m); xs.append(x)
+            force.append(width_integral(np.array(xs), np.array(f_x)))    # N over the width
+            torque.append(width_integral(np.array(xs), np.array(m_x)))   # N m
+            prof_rows.append(g.assign(time=t)[["time", "roll", "x", "angle_deg", "pressure", "shear"]])
+        rx = rho_x[rho_x["step"] == step]
+        for _, r in rx.iterrows():
+            x = r["x"]
+            gap_rows.append({"time": t, "x": x, "rho": r["rho"],
+                             "p_top": per_side.get("top", {}).get(x, np.nan),
+                             "p_bottom": per_side.get("bottom", {}).get(x, np.nan)})
+    gap = pd.DataFrame(gap_rows)
+    if gap.isna().any().any():
+        raise FemError(f"{run_dir}: gap-line vertices without a roll-pressure vertex (mesh columns do not match)")
+    profile = pd.concat(prof_rows, ignore_index=True)
+    mass = rec[["time", "mass_in", "mass_out"]].reset_index(drop=True)
+
+    m_in, m_out = float(mass["mass_in"].mean()), float(mass["mass_out"].mean())
+    step_imbalance = (mass["mass_in"] - mass["mass_out"]).abs() / mass["mass_in"]
+    spin = steps[steps["phase"] == "spinup"]
+    rec_gap = rec["gap_density"].to_numpy(float)
+    summary = {
+        "dimension": 3,
+        "velocity_element": element,
+        "peak_pressure_Pa": float(profile["pressure"].max()),
+        "nip_angle_deg": float(np.nanmean(nip)) if np.isfinite(nip).any() else None,
+        "neutral_angle_deg": float(np.mean(neutral)),
+        "gap_density": float(rec_gap.mean()),   # exact face mean over g x w_R, from FreeFEM
+        "gap_density_mass_balance": float(balance["gap_density_required"]),
+        "roll_force_N": float(np.mean(force)),
+        "roll_torque_N_m": float(np.mean(torque)),
+        "roll_force_per_width_N_per_m": float(np.mean(force)) / width,
+        "roll_torque_per_width_N": float(np.mean(torque)) / width,
+        "mass_in_kg_per_s": m_in,
+        "mass_out_kg_per_s": m_out,
+        "mass_in_kg_per_s_per_m": m_in / width,
+        "mass_out_kg_per_s_per_m": m_out / width,
+        "mass_relative_difference": abs(m_in - m_out) / m_in,
+        "max_step_mass_relative_difference": float(step_imbalance.max()),
+        "gap_density_drift": float(rec_gap.max() - rec_gap.min()),
+        "velocity_dofs": int(info["velocity_dofs"]),
+        "density_dofs": int(info["density_dofs"]),
+        "tetrahedra": int(info["tetrahedra"]),
+        "spinup_steps": int(info["spinup_steps"]),
+        "spinup_converged": bool(info["spinup_converged"]),
+        "spinup_mass_imbalance": float(info["spinup_imbalance"]),
+        "steps": int(len(rec)),
+        "nonlinear_iterations_per_step": [int(i) for i in rec["iterations"]],
+        "spinup_iterations_per_step": [int(i) for i in spin["iterations"]],
+        "nonconverged_steps": int(info["nonconverged_steps"]),
+        "max_nonlinear_residual": float(rec["residual"].max()),
+        "max_yield_residual": float(rec["yield_residual"].max()),
+        "linear_solves": int(info["linear_solves"]),
+        "seconds_per_linear_solve": float(info["linear_solve_seconds"]) / max(int(info["linear_solves"]), 1),
+        "wall_seconds": wall_seconds,
+        "roll_entry_angle_deg": float(info["roll_entry_angle_deg"]),
+        "material_out_of_range_evaluations": int(info.get("dpc_clamp_count", 0)),
+        "extended_density_evaluations": int(info.get("extended_density_evaluations", 0)),
+        "spinup_density_rate_per_s": float(info.get("spinup_density_rate", float("nan"))),
+        "mass_balance": dict(balance),
+    }
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_csv_atomic(gap, out_dir / "gap.csv")
+    write_csv_atomic(profile, out_dir / "roll_profile.csv")
+    write_csv_atomic(mass, out_dir / "mass_flux.csv")
+    write_json_atomic(out_dir / "summary.json", summary, allow_nan=True)
+    return summary
+
+
+# ------------------------------------------------------------------------------------- run
+def run_fem3d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: str | Path | None = None,
+              echo: bool = False, require_steady: bool = True) -> dict:
+    """Mass-balance check, FreeFEM 3-D run and output conversion; returns the summary.
+
+    Same contract as :func:`workflow_scripts.fem_stage.run_fem` (signature, outputs, refusals).
+    """
+    dim = int(cfg["fem"]["dimension"])
+    if dim != 3:
+        raise FemError(f"fem.dimension = {dim}: run_fem3d is the 3-D solver (use fem_stage.run_fem for 2)")
+    out_dir = Path(out_dir)
+    nodes, times, vz, period = read_inlet_velocity(inlet_file)
+    expected = fem_inlet_nodes(cfg, dimension=3)
+    if nodes.shape != expected.shape or not np.allclose(nodes, expected, atol=1e-9):
+        raise FemError(f"{inlet_file}: its {len(nodes)} inlet nodes are not this config's FEM inlet nodes "
+                       f"(fem.mesh.inlet_nx x inlet_ny = {len(expected)}, workflow_scripts.inlet): "
+                       f"regenerate the inlet file for this config")
+    balance = check_feed(cfg, nodes, times, vz, period, dimension=3)   # raises FeedRejected
+    params = fem3d_parameters(cfg, inlet_file)
+    params.update(material_parameters(cfg))
+    element = velocity_element(cfg)
+    if _get(cfg["fem"]["time"], "prefill_nip", True):
+        params["rhoInitialGap"] = float(balance["gap_density_required"])
+    run_dir = out_dir / "run"
+    if run_dir.exists():
+        shutil.rmtree(run_dir)
+    (run_dir / "vtk").mkdir(parents=True)
+    write_params_idp(run_dir / "params.idp", params, header=f"rollsim 3-D FEM, scene {cfg.get('scene', '?')}")
+    write_element_idp(run_dir / "velocity_element.idp", element)
+    t0 = time.perf_counter()
+    run_freefem(SCRIPT_3D, run_dir, log=log, echo=echo)
+    wall = time.perf_counter() - t0
+    threshold = float(_get(_get(cfg["fem"], "output", {}), "slip_threshold", 0.95))
+    summary = convert_outputs(run_dir, out_dir, params, balance, wall, element, threshold)
+    vtk_out = out_dir / "vtk"
+    if vtk_out.exists():
+        shutil.rmtree(vtk_out)
+    shutil.copytree(run_dir / "vtk", vtk_out)
+    steady_feed = bool(np.all(np.asarray(vz) == np.asarray(vz)[0]))
+    record_tol = float(_get(cfg["fem"]["time"], "record_mass_tolerance", 0.01))
+    imbalance = summary["max_step_mass_relative_difference"] if steady_feed else summary["mass_relative_difference"]
+    if require_steady and imbalance > record_tol:
+        raise FemError(
+            f"3-D FEM recorded run left the steady state: the {'largest per-step' if steady_feed else 'run-mean'} "
+            f"mass imbalance is {imbalance:.3g} > fem.time.record_mass_tolerance = {record_tol} (gap density "
+            f"drifted by {summary['gap_density_drift']:.3g}). Raw tables: {run_dir}.")
+    if require_steady and (not summary["spinup_converged"] or summary["nonconverged_steps"] > 0):
+        raise FemError(
+            f"3-D FEM did not reach a converged steady state: spin-up mass imbalance "
+            f"{summary['spinup_mass_imbalance']:.3g} after {summary['spinup_steps']} steps "
+            f"(fem.time.spinup_tolerance = {params['spinupTol']}), {summary['nonconverged_steps']} of "
+            f"{summary['steps']} recorded steps above fem.solver.tolerance = {params['nlTol']} "
+            f"(max residual {summary['max_nonlinear_residual']:.3g}). Raw tables: {run_dir}. "
+            f"Try fem.time.spinup_max_steps, fem.solver.max_iterations, fem.solver.anderson_damping.")
+    return summary
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description="FEM compaction stage, 3-D (fem.dimension = 3)")
+    ap.add_argument("--scene", action="append", default=[], help="scene name or overlay YAML (repeatable)")
+    ap.add_argument("--inlet", required=True, help="inlet_velocity.txt")
+    ap.add_argument("--out", required=True, help="output folder (results/<scene>/fem)")
+    ap.add_argument("--log", help="FreeFEM log file")
+    ap.add_argument("--echo", action="store_true", help="stream FreeFEM's output")
+    args = ap.parse_args(argv)
+    from workflow_scripts.validation import validate_config
+
+    cfg = validate_config(load_config(*args.scene))
+    summary = run_fem3d(cfg, args.inlet, args.out, log=args.log, echo=args.echo)
+    print(json.dumps({k: v for k, v in summary.items() if not isinstance(v, (list, dict))}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
