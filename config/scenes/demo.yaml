@@ -14,7 +14,8 @@ fem:
   # spin-up tolerance 0.02 (base 1e-3), measured on this scene's DEM feed (gap 3.5 mm, 30 rpm): from step
   # ~105 on the gap density is steady to 5e-4 (0.6375-0.6381) and mass in = out to 0.15 %, but one
   # cell keeps oscillating (max|drho/dt| g / (omega R) 0.01-0.02, a local limit cycle, issue #9), so the
-  # base test never passes in 300 steps; 0.02 ends the spin-up there.
+  # base test never passes in 300 steps. With 0.02 the spin-up ends at step 64 (139 s): mass in = out
+  # to 0.5 %, gap density 0.640 against the balance's 0.644 (the issue's bounds: 1 %, 2 %).
   time: {mode: steady, screw_periods: 1, spinup_max_steps: 300, spinup_tolerance: 0.02}
   solver: {tolerance: 1.0e-4, max_iterations: 40}
 
