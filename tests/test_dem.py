@@ -426,14 +426,14 @@ def test_dem_run_layout_refusals():
 
 @pytest.mark.tool
 def test_dem_rule_via_snakemake(tmp_path):
-    # The rule wiring: the real workflow builds geometry + dem and every declared output exists.
+    # The rule wiring: the real workflow builds the DEM machine + dem and every declared output exists.
     # A fast screw (240 rpm, T_S = 0.25 s) keeps the one recorded turn short; physics is tested above.
     from tests.rule_harness import run_rule
 
     overrides = {"operation": {"screw_rpm": 240},
                  "dem": {"phases": {"loading_time": 0.02, "transient_time": 0.08}}}
     run_rule(["results/ci/dem/run.json"], tmp_path, scene="ci", overrides=overrides,
-             allowed_rules=["geometry", "dem"])
+             allowed_rules=["dem_geometry", "dem"])
     out = tmp_path / "results" / "ci" / "dem"
     info = json.loads((out / "run.json").read_text())
     assert info["screw_period"] == pytest.approx(0.25)

@@ -16,7 +16,7 @@ fem:
   # fem.solver.tolerance) and the mass imbalance wanders by +-5 % over ~50-step cycles.
   mesh: {inlet_ny: 21, n_axial: 24}
   # steady: the period-mean DEM feed (the physical-time run leaves the spun-up state, issue #9)
-  time: {mode: steady, screw_periods: 1, spinup_max_steps: 300}
+  time: {mode: steady, screw_periods: 1, spinup_max_steps: 400}   # ci feed: 272 steps (2026-12-13)
   solver: {tolerance: 1.0e-4, max_iterations: 40}
   output: {vtk_every: 5}
 
@@ -30,13 +30,13 @@ operation:
 geometry:
   screw: {length: 0.06}
   casing: {radius: 0.0223}
-  # DECISION (FEM regime): the coarse DEM delivers ~5x the paper's flow per roll width. The FEM keeps
-  # the paper's 2 mm gap and the rolls turn faster (operation.roll_rpm 27, above) so the a-priori
-  # balance asks rho_gap ~0.63 (DESIGN §6). Measured: at the DEM gap (9 mm, rolls 6 rpm) the same
-  # rho_gap did not converge (Picard stalled, mass imbalance wandering +-5 %); at 2 mm and 27 rpm the
-  # ci feed converged in ~130 spin-up steps (80 s), because the rate-independent flow problem
-  # at 2 mm / 27 rpm is the uniform-feed scene's regime scaled in velocity.
-  rolls: {gap: 0.002}
+  # DECISION (FEM regime): the coarse DEM delivers ~5x the paper's flow per roll width (more with
+  # faster rolls, which draw from the chamber). At the 9 mm DEM gap with 6 rpm rolls the FEM did not
+  # converge (Picard stalled, mass imbalance wandering +-5 %, issue #9); near the paper's regime
+  # (2-2.25 mm gap, rolls 27 rpm, operation.roll_rpm above) it does. Measured (2026-12-13): ci feed at
+  # 2 mm asks rho_gap 0.79 and a gap cell reached rho = 1 in the spin-up; at 2.25 mm the ci-screw-sweep
+  # feeds (40/48 rpm, 0.5 s transient) ask 0.52/0.62 and converge in 114/153 steps (mass 0.1 %).
+  rolls: {gap: 0.00225}
   hopper: {z_start: 0.004, length: 0.02, height: 0.04}
   mesh: {flight_segments_per_turn: 20}
 dem:
