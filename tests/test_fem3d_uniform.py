@@ -37,13 +37,15 @@ from workflow_scripts.validation import validate_config
 tool = pytest.mark.tool
 needs_freefem = pytest.mark.skipif(shutil.which("FreeFem++") is None, reason="FreeFem++ not installed")
 
-FEED = 1.27e-3   # m/s (the scene's): rho_gap = 0.574 by the 3-D mass balance
+FEED = 1.27e-3   # m/s: rho_gap = 0.574 by the 3-D mass balance in the tapered chamber
 RHO_TRUE, RHO_IN, SIDE, WIDTH, GAP = 1560.0, 0.30, 0.06, 0.038, 0.002
 OMEGA_R = 2 * np.pi * 6 / 60 * 0.05
 
 
 def config_3d(fem=None, **top):
-    overlay = {"fem": fem or {}}
+    # the scene runs the straight chamber (rolls as wide as the chamber); these tests start from the
+    # README's tapered chamber (roll width 3.8 cm) at the scene's mesh, and STRAIGHT below overrides it
+    overlay = {"fem": fem or {}, "geometry": {"rolls": {"width": WIDTH}}, "feed": {"uniform_velocity": FEED}}
     overlay.update(top)
     return validate_config(load_config("uniform-feed-3d", overlay))
 
