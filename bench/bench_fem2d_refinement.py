@@ -16,7 +16,6 @@ coarse (its spin-up leaves (0, 1)); hence the 1.5-ratio sequence 9 x 12, 13 x 18
 """
 import argparse
 import json
-import math
 import sys
 import time
 from pathlib import Path
@@ -24,18 +23,10 @@ from pathlib import Path
 import pandas as pd
 
 from workflow_scripts.config import load_config
+from workflow_scripts.convergence import observed_order
 from workflow_scripts.fem_stage import run_fem
 from workflow_scripts.inlet import make_feed, write_inlet_velocity
 from workflow_scripts.validation import validate_config
-
-
-def observed_order(f1: float, f2: float, f3: float, ratio: float = 2.0) -> tuple[float, float]:
-    """(order, Richardson limit) from three values on meshes refined by ``ratio`` each time."""
-    d12, d23 = f1 - f2, f2 - f3
-    if d23 == 0 or d12 == 0 or (d12 / d23) <= 0:
-        return float("nan"), float("nan")
-    p = math.log(abs(d12 / d23)) / math.log(ratio)
-    return p, f3 - d23 / (ratio ** p - 1.0)
 
 
 def main(argv=None) -> int:

@@ -5,20 +5,11 @@ on sequences with a known order and limit. The benchmark itself (three meshes, m
 in CI; its coarsest level is the mesh of tests/test_fem2d_steady.py (11 inlet nodes, 16 roll-arc
 segments), which CI runs.
 """
-import importlib.util
 import math
 
 import pytest
 
-from workflow_scripts.config import REPO_ROOT
-
-
-def _bench():
-    spec = importlib.util.spec_from_file_location("bench_fem2d_refinement",
-                                                  REPO_ROOT / "bench" / "bench_fem2d_refinement.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+from workflow_scripts.convergence import observed_order
 
 
 @pytest.mark.parametrize("order", [1.0, 1.5, 2.0])
@@ -27,13 +18,13 @@ def test_observed_order_and_limit_of_a_power_law_sequence(order, sign):
     # f(h) = L + C h^p on h = 1, 1/2, 1/4: the three-level formulas are exact (round-off only)
     limit, c = 19.9e6, sign * 3.1e5
     f = [limit + c * h ** order for h in (1.0, 0.5, 0.25)]
-    p, lim = _bench().observed_order(*f)
+    p, lim = observed_order(*f)
     assert p == pytest.approx(order, rel=1e-9)
     assert lim == pytest.approx(limit, rel=1e-12)
 
 
 def test_oscillating_or_stalled_sequences_have_no_order():
     # differences of opposite sign (oscillatory convergence) or a zero difference: no order, NaN
-    obs = _bench().observed_order
+    obs = observed_order
     assert all(math.isnan(v) for v in obs(1.0, 2.0, 1.5))
     assert all(math.isnan(v) for v in obs(1.0, 1.0, 1.0))

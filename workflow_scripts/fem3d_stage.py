@@ -40,10 +40,10 @@ from typing import Mapping
 import numpy as np
 import pandas as pd
 
-from workflow_scripts.atomic import write_csv_atomic, write_json_atomic
 from workflow_scripts.config import load_config
 from workflow_scripts.fem_stage import (FemError, _get, _read_info, end_of_gross_slip, fem_parameters,
-                                        material_parameters, neutral_angle, roll_force_torque)
+                                        material_parameters, neutral_angle, roll_force_torque, solver_record,
+                                        write_stage_tables)
 from workflow_scripts.freefem import FREEFEM_DIR, run_freefem, write_params_idp
 from workflow_scripts.inlet import fem_inlet_nodes, read_inlet_velocity
 from workflow_scripts.mass_balance import check_feed
@@ -183,32 +183,10 @@ def convert_outputs(run_dir: Path, out_dir: Path, params: Mapping, balance: Mapp
         "mass_relative_difference": abs(m_in - m_out) / m_in,
         "max_step_mass_relative_difference": float(step_imbalance.max()),
         "gap_density_drift": float(rec_gap.max() - rec_gap.min()),
-        "velocity_dofs": int(info["velocity_dofs"]),
-        "density_dofs": int(info["density_dofs"]),
         "tetrahedra": int(info["tetrahedra"]),
-        "spinup_steps": int(info["spinup_steps"]),
-        "spinup_converged": bool(info["spinup_converged"]),
-        "spinup_mass_imbalance": float(info["spinup_imbalance"]),
-        "steps": int(len(rec)),
-        "nonlinear_iterations_per_step": [int(i) for i in rec["iterations"]],
-        "spinup_iterations_per_step": [int(i) for i in spin["iterations"]],
-        "nonconverged_steps": int(info["nonconverged_steps"]),
-        "max_nonlinear_residual": float(rec["residual"].max()),
-        "max_yield_residual": float(rec["yield_residual"].max()),
-        "linear_solves": int(info["linear_solves"]),
-        "seconds_per_linear_solve": float(info["linear_solve_seconds"]) / max(int(info["linear_solves"]), 1),
-        "wall_seconds": wall_seconds,
-        "roll_entry_angle_deg": float(info["roll_entry_angle_deg"]),
-        "material_out_of_range_evaluations": int(info.get("dpc_clamp_count", 0)),
-        "extended_density_evaluations": int(info.get("extended_density_evaluations", 0)),
-        "spinup_density_rate_per_s": float(info.get("spinup_density_rate", float("nan"))),
-        "mass_balance": dict(balance),
+        **solver_record(info, rec, spin, wall_seconds, balance),
     }
-    out_dir.mkdir(parents=True, exist_ok=True)
-    write_csv_atomic(gap, out_dir / "gap.csv")
-    write_csv_atomic(profile, out_dir / "roll_profile.csv")
-    write_csv_atomic(mass, out_dir / "mass_flux.csv")
-    write_json_atomic(out_dir / "summary.json", summary, allow_nan=True)
+    write_stage_tables(out_dir, gap, profile, mass, summary)
     return summary
 
 

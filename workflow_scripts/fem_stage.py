@@ -203,6 +203,43 @@ def _read_info(path: Path) -> dict:
     return info
 
 
+def solver_record(info: Mapping, rec: pd.DataFrame, spin: pd.DataFrame, wall_seconds: float,
+                  balance: Mapping) -> dict:
+    """Summary keys both FEM stages (2-D, 3-D) report about the solve itself: DOFs, spin-up,
+    iterations, residuals, linear solves and their cost, material-range counters, the balance."""
+    return {
+        "velocity_dofs": int(info["velocity_dofs"]),
+        "density_dofs": int(info["density_dofs"]),
+        "spinup_steps": int(info["spinup_steps"]),
+        "spinup_converged": bool(info["spinup_converged"]),
+        "spinup_mass_imbalance": float(info["spinup_imbalance"]),
+        "steps": int(len(rec)),
+        "nonlinear_iterations_per_step": [int(i) for i in rec["iterations"]],
+        "spinup_iterations_per_step": [int(i) for i in spin["iterations"]],
+        "nonconverged_steps": int(info["nonconverged_steps"]),
+        "max_nonlinear_residual": float(rec["residual"].max()),
+        "max_yield_residual": float(rec["yield_residual"].max()),
+        "linear_solves": int(info["linear_solves"]),
+        "seconds_per_linear_solve": float(info["linear_solve_seconds"]) / max(int(info["linear_solves"]), 1),
+        "wall_seconds": wall_seconds,
+        "roll_entry_angle_deg": float(info["roll_entry_angle_deg"]),
+        "material_out_of_range_evaluations": int(info.get("dpc_clamp_count", 0)),
+        "extended_density_evaluations": int(info.get("extended_density_evaluations", 0)),
+        "spinup_density_rate_per_s": float(info.get("spinup_density_rate", float("nan"))),
+        "mass_balance": dict(balance),
+    }
+
+
+def write_stage_tables(out_dir: Path, gap: pd.DataFrame, profile: pd.DataFrame, mass: pd.DataFrame,
+                       summary: Mapping) -> None:
+    """The stage's output tables (atomic writes): gap.csv, roll_profile.csv, mass_flux.csv, summary.json."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_csv_atomic(gap, out_dir / "gap.csv")
+    write_csv_atomic(profile, out_dir / "roll_profile.csv")
+    write_csv_atomic(mass, out_dir / "mass_flux.csv")
+    write_json_atomic(out_dir / "summary.json", summary, allow_nan=True)
+
+
 def convert_outputs(run_dir: Path, out_dir: Path, params: Mapping, balance: Mapping,
                     wall_seconds: float, threshold: float = 0.95) -> dict:
     """Check FreeFEM's raw tables and write the stage outputs; returns the summary."""
@@ -255,32 +292,10 @@ def convert_outputs(run_dir: Path, out_dir: Path, params: Mapping, balance: Mapp
         "mass_relative_difference": abs(m_in - m_out) / m_in,
         "max_step_mass_relative_difference": float(step_imbalance.max()),
         "gap_density_drift": float(gap["rho"].max() - gap["rho"].min()),
-        "velocity_dofs": int(info["velocity_dofs"]),
-        "density_dofs": int(info["density_dofs"]),
         "triangles": int(info["triangles"]),
-        "spinup_steps": int(info["spinup_steps"]),
-        "spinup_converged": bool(info["spinup_converged"]),
-        "spinup_mass_imbalance": float(info["spinup_imbalance"]),
-        "steps": int(len(rec)),
-        "nonlinear_iterations_per_step": [int(i) for i in rec["iterations"]],
-        "spinup_iterations_per_step": [int(i) for i in spin["iterations"]],
-        "nonconverged_steps": int(info["nonconverged_steps"]),
-        "max_nonlinear_residual": float(rec["residual"].max()),
-        "max_yield_residual": float(rec["yield_residual"].max()),
-        "linear_solves": int(info["linear_solves"]),
-        "seconds_per_linear_solve": float(info["linear_solve_seconds"]) / max(int(info["linear_solves"]), 1),
-        "wall_seconds": wall_seconds,
-        "roll_entry_angle_deg": float(info["roll_entry_angle_deg"]),
-        "material_out_of_range_evaluations": int(info.get("dpc_clamp_count", 0)),
-        "extended_density_evaluations": int(info.get("extended_density_evaluations", 0)),
-        "spinup_density_rate_per_s": float(info.get("spinup_density_rate", float("nan"))),
-        "mass_balance": dict(balance),
+        **solver_record(info, rec, spin, wall_seconds, balance),
     }
-    out_dir.mkdir(parents=True, exist_ok=True)
-    write_csv_atomic(gap, out_dir / "gap.csv")
-    write_csv_atomic(profile, out_dir / "roll_profile.csv")
-    write_csv_atomic(mass, out_dir / "mass_flux.csv")
-    write_json_atomic(out_dir / "summary.json", summary, allow_nan=True)
+    write_stage_tables(out_dir, gap, profile, mass, summary)
     return summary
 
 
