@@ -28,8 +28,6 @@ Standalone::
     python -m workflow_scripts.fem3d_stage --scene uniform-feed-3d --inlet results/uniform-feed-3d/inlet/inlet_velocity.txt \\
         --out results/uniform-feed-3d/fem
 """
-import argparse
-import json
 import os
 import shutil
 import sys
@@ -40,10 +38,9 @@ from typing import Mapping
 import numpy as np
 import pandas as pd
 
-from workflow_scripts.config import load_config
 from workflow_scripts.fem_stage import (FemError, _get, _read_info, end_of_gross_slip, fem_parameters,
                                         material_parameters, neutral_angle, roll_force_torque, solver_record,
-                                        write_stage_tables)
+                                        write_stage_tables, check_recorded_run)
 from workflow_scripts.freefem import FREEFEM_DIR, run_freefem, write_params_idp
 from workflow_scripts.inlet import fem_inlet_nodes, read_inlet_velocity
 from workflow_scripts.mass_balance import check_feed
@@ -228,39 +225,16 @@ def run_fem3d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
     if vtk_out.exists():
         shutil.rmtree(vtk_out)
     shutil.copytree(run_dir / "vtk", vtk_out)
-    steady_feed = bool(np.all(np.asarray(vz) == np.asarray(vz)[0]))
-    record_tol = float(_get(cfg["fem"]["time"], "record_mass_tolerance", 0.01))
-    imbalance = summary["max_step_mass_relative_difference"] if steady_feed else summary["mass_relative_difference"]
-    if require_steady and imbalance > record_tol:
-        raise FemError(
-            f"3-D FEM recorded run left the steady state: the {'largest per-step' if steady_feed else 'run-mean'} "
-            f"mass imbalance is {imbalance:.3g} > fem.time.record_mass_tolerance = {record_tol} (gap density "
-            f"drifted by {summary['gap_density_drift']:.3g}). Raw tables: {run_dir}.")
-    if require_steady and (not summary["spinup_converged"] or summary["nonconverged_steps"] > 0):
-        raise FemError(
-            f"3-D FEM did not reach a converged steady state: spin-up mass imbalance "
-            f"{summary['spinup_mass_imbalance']:.3g} after {summary['spinup_steps']} steps "
-            f"(fem.time.spinup_tolerance = {params['spinupTol']}), {summary['nonconverged_steps']} of "
-            f"{summary['steps']} recorded steps above fem.solver.tolerance = {params['nlTol']} "
-            f"(max residual {summary['max_nonlinear_residual']:.3g}). Raw tables: {run_dir}. "
-            f"Try fem.time.spinup_max_steps, fem.solver.max_iterations, fem.solver.anderson_damping.")
+    if require_steady:
+        check_recorded_run(cfg, summary, params, vz, run_dir, label="3-D FEM")
     return summary
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description="FEM compaction stage, 3-D (fem.dimension = 3)")
-    ap.add_argument("--scene", action="append", default=[], help="scene name or overlay YAML (repeatable)")
-    ap.add_argument("--inlet", required=True, help="inlet_velocity.txt")
-    ap.add_argument("--out", required=True, help="output folder (results/<scene>/fem)")
-    ap.add_argument("--log", help="FreeFEM log file")
-    ap.add_argument("--echo", action="store_true", help="stream FreeFEM's output")
-    args = ap.parse_args(argv)
-    from workflow_scripts.validation import validate_config
+    """Standalone: the FEM stage's CLI (fem_stage.run_fem hands fem.dimension = 3 to run_fem3d)."""
+    from workflow_scripts.fem_stage import main as fem_main
 
-    cfg = validate_config(load_config(*args.scene))
-    summary = run_fem3d(cfg, args.inlet, args.out, log=args.log, echo=args.echo)
-    print(json.dumps({k: v for k, v in summary.items() if not isinstance(v, (list, dict))}, indent=2))
-    return 0
+    return fem_main(argv)
 
 
 if __name__ == "__main__":

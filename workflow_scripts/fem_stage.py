@@ -299,6 +299,35 @@ def convert_outputs(run_dir: Path, out_dir: Path, params: Mapping, balance: Mapp
     return summary
 
 
+def check_recorded_run(cfg: Mapping, summary: Mapping, params: Mapping, vz: np.ndarray, run_dir: Path,
+                       label: str = "FEM") -> None:
+    """Refuse (FemError) a run that did not reach, or did not keep, a converged steady state.
+
+    Any feed: over the recorded run (whole screw periods for a periodic feed) the domain mass must
+    not drift, i.e. mean mass in = mean mass out; a one-phase feed must hold it every step (leaving
+    the spin-up's steady state is an instability of the time-dependent problem, not a result).
+    """
+    steady_feed = bool(np.all(np.asarray(vz) == np.asarray(vz)[0]))   # one phase, or all phases equal
+    record_tol = float(_get(cfg["fem"]["time"], "record_mass_tolerance", 0.01))
+    imbalance = summary["max_step_mass_relative_difference"] if steady_feed else summary["mass_relative_difference"]
+    if imbalance > record_tol:
+        raise FemError(
+            f"{label} recorded run left the steady state: the {'largest per-step' if steady_feed else 'run-mean'} "
+            f"mass imbalance is {imbalance:.3g} > fem.time.record_mass_tolerance "
+            f"= {record_tol} (gap density drifted by {summary['gap_density_drift']:.3g}). The spin-up steady "
+            f"state (mass imbalance {summary['spinup_mass_imbalance']:.3g}) is in {run_dir}/steps.csv. "
+            f"Known issue: the recorded physical-time run is unstable about it; shorten fem.time.screw_periods "
+            f"only to inspect, not to hide it.")
+    if not summary["spinup_converged"] or summary["nonconverged_steps"] > 0:
+        raise FemError(
+            f"{label} did not reach a converged steady state: spin-up mass imbalance "
+            f"{summary['spinup_mass_imbalance']:.3g} after {summary['spinup_steps']} steps "
+            f"(fem.time.spinup_tolerance = {params['spinupTol']}), {summary['nonconverged_steps']} of "
+            f"{summary['steps']} recorded steps above fem.solver.tolerance = {params['nlTol']} "
+            f"(max residual {summary['max_nonlinear_residual']:.3g}). Raw tables: {run_dir}. "
+            f"Try fem.time.spinup_max_steps, fem.solver.max_iterations, fem.solver.anderson_damping.")
+
+
 # ------------------------------------------------------------------------------------- run
 def run_fem(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: str | Path | None = None,
             echo: bool = False, require_steady: bool = True) -> dict:
@@ -345,34 +374,13 @@ def run_fem(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: str 
     if vtk_out.exists():
         shutil.rmtree(vtk_out)
     shutil.copytree(run_dir / "vtk", vtk_out)
-    steady_feed = bool(np.all(np.asarray(vz) == np.asarray(vz)[0]))   # one phase, or all phases equal
-    record_tol = float(_get(cfg["fem"]["time"], "record_mass_tolerance", 0.01))
-    # any feed: over the recorded run (whole screw periods for a periodic feed) the domain mass
-    # must not drift, i.e. mean mass in = mean mass out; a one-phase feed must hold it every step
-    imbalance = summary["max_step_mass_relative_difference"] if steady_feed else summary["mass_relative_difference"]
-    if require_steady and imbalance > record_tol:
-        # a one-phase feed must stay at the spin-up's steady state; the recorded physical-time run
-        # leaving it is an instability of the time-dependent problem, not a result to report
-        raise FemError(
-            f"FEM recorded run left the steady state: the {'largest per-step' if steady_feed else 'run-mean'} "
-            f"mass imbalance is {imbalance:.3g} > fem.time.record_mass_tolerance "
-            f"= {record_tol} (gap density drifted by {summary['gap_density_drift']:.3g}). The spin-up steady "
-            f"state (mass imbalance {summary['spinup_mass_imbalance']:.3g}) is in {run_dir}/steps.csv. "
-            f"Known issue: the recorded physical-time run is unstable about it; shorten fem.time.screw_periods "
-            f"only to inspect, not to hide it.")
-    if require_steady and (not summary["spinup_converged"] or summary["nonconverged_steps"] > 0):
-        raise FemError(
-            f"FEM did not reach a converged steady state: spin-up mass imbalance "
-            f"{summary['spinup_mass_imbalance']:.3g} after {summary['spinup_steps']} steps "
-            f"(fem.time.spinup_tolerance = {params['spinupTol']}), {summary['nonconverged_steps']} of "
-            f"{summary['steps']} recorded steps above fem.solver.tolerance = {params['nlTol']} "
-            f"(max residual {summary['max_nonlinear_residual']:.3g}). Raw tables: {run_dir}. "
-            f"Try fem.time.spinup_max_steps, fem.solver.max_iterations, fem.solver.anderson_damping.")
+    if require_steady:
+        check_recorded_run(cfg, summary, params, vz, run_dir)
     return summary
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description="FEM compaction stage (plane strain)")
+    ap = argparse.ArgumentParser(description="FEM compaction stage (fem.dimension 2: plane strain, 3: 3-D)")
     ap.add_argument("--scene", action="append", default=[], help="scene name or overlay YAML (repeatable)")
     ap.add_argument("--inlet", required=True, help="inlet_velocity.txt")
     ap.add_argument("--out", required=True, help="output folder (results/<scene>/fem)")
