@@ -1,6 +1,13 @@
-"""Mesh-refinement study of the plane-strain FEM (DESIGN §9): peak roll pressure and gap density on
-three meshes, each dividing the element size by --ratio (inlet_ny - 1 and fem.mesh.n_axial scaled),
+"""Mesh-refinement study of the plane-strain FEM (DESIGN §9): roll pressure at the gap and gap density
+on three meshes, each dividing the element size by --ratio (inlet_ny - 1 and fem.mesh.n_axial scaled),
 and the observed order p = log(|f1 - f2| / |f2 - f3|) / log(ratio) with the Richardson limit.
+
+The peak roll pressure is at the narrowest gap; its refinement measure is the gap pressure (the section
+mean of -sigma_yy over the gap, summary key gap_pressure_Pa, freefem/plane_strain/output.idp). The
+pointwise maximum of the roll profile (peak_pressure_Pa) is recorded too: it is one corner value of
+a P0 stress and moves by +-2 % between meshes without an order. The spin-up runs to a tighter mass
+balance than the scenes (--spinup-tolerance, default 2e-4 against 1e-3) so that the level-to-level
+differences are not at the level of the stopping test.
 
     python bench/bench_fem2d_refinement.py [--scene uniform-feed] [--levels 3] [--out results/bench/fem2d_refinement.csv]
     python bench/bench_fem2d_refinement.py --inlet-ny 9 --n-axial 12 --ratio 1.5   # 9x12, 13x18, 19x27
@@ -39,7 +46,9 @@ def main(argv=None) -> int:
     ap.add_argument("--inlet-ny", type=int, default=11, help="coarsest inlet_ny (odd)")
     ap.add_argument("--n-axial", type=int, default=16, help="coarsest roll-arc segments")
     ap.add_argument("--feed-velocity", type=float, default=2e-3, help="m/s uniform feed (rho_gap 0.573)")
-    ap.add_argument("--spinup-max-steps", type=int, default=400)
+    ap.add_argument("--spinup-max-steps", type=int, default=600)
+    ap.add_argument("--spinup-tolerance", type=float, default=2e-4,
+                    help="fem.time.spinup_tolerance of every level (scenes: 1e-3)")
     ap.add_argument("--work", default="results/bench/fem2d_refinement")
     ap.add_argument("--out", default="results/bench/fem2d_refinement.csv")
     args = ap.parse_args(argv)
@@ -53,14 +62,16 @@ def main(argv=None) -> int:
         cfg = validate_config(load_config(args.scene, *args.overlay, {
             "feed": {"source": "uniform", "uniform_velocity": args.feed_velocity},
             "fem": {"dimension": 2, "mesh": {"inlet_ny": ny, "n_axial": na}, "output": {"vtk_every": 0},
-                    "time": {"screw_periods": 0.04, "spinup_max_steps": args.spinup_max_steps}}}))
+                    "time": {"screw_periods": 0.04, "spinup_max_steps": args.spinup_max_steps,
+                             "spinup_tolerance": args.spinup_tolerance}}}))
         work = Path(args.work) / f"level{level}"
         nodes, times, vz, period, meta = make_feed(cfg)
         write_inlet_velocity(work / "inlet_velocity.txt", nodes, times, vz, period, meta)
         t0 = time.perf_counter()
         s = run_fem(cfg, work / "inlet_velocity.txt", work / "fem", require_steady=False)
         rows.append({"level": level, "inlet_ny": ny, "n_axial": na, "velocity_dofs": s["velocity_dofs"],
-                     "peak_pressure_Pa": s["peak_pressure_Pa"], "gap_density": s["gap_density"],
+                     "gap_pressure_Pa": s["gap_pressure_Pa"], "peak_pressure_Pa": s["peak_pressure_Pa"],
+                     "gap_density": s["gap_density"], "roll_force_per_width_N_per_m": s["roll_force_per_width_N_per_m"],
                      "mass_relative_difference": s["mass_relative_difference"],
                      "spinup_converged": s["spinup_converged"], "nonconverged_steps": s["nonconverged_steps"],
                      "mean_iterations": sum(s["nonlinear_iterations_per_step"]) / max(s["steps"], 1),
@@ -75,7 +86,7 @@ def main(argv=None) -> int:
     table.to_csv(args.out, index=False)
     if len(rows) >= 3:
         converged = bool(table["spinup_converged"].all() and (table["nonconverged_steps"] == 0).all())
-        for key in ("peak_pressure_Pa", "gap_density"):
+        for key in ("gap_pressure_Pa", "gap_density", "roll_force_per_width_N_per_m", "peak_pressure_Pa"):
             p, lim = observed_order(*table[key].iloc[-3:], ratio=args.ratio)
             print(f"{key}: observed order {p:.3g}, Richardson limit {lim:.6g}"
                   + ("" if converged else "  (NOT meaningful: some level did not converge)"))

@@ -89,6 +89,11 @@ def test_peak_pressure_close_to_cap_pressure_of_gap_density(steady_run):
     mat = load_material(REPO_ROOT / "config/materials/mcc_ph101.yaml")
     pb = float(mat.hydrostatic_yield(np.asarray(s["gap_density"])))
     assert 0.5 * pb < s["peak_pressure_Pa"] < 2.0 * pb
+    # the gap pressure (section mean of -sigma_yy over the gap, the refinement measure of the peak)
+    # is the same physical quantity averaged across the gap: inside the same band, and within 10 %
+    # of the profile's corner value (they differ by the variation across the gap, ~5 % measured)
+    assert 0.5 * pb < s["gap_pressure_Pa"] < 2.0 * pb
+    assert s["gap_pressure_Pa"] == pytest.approx(s["peak_pressure_Pa"], rel=0.1)
 
 
 def test_symmetric_feed_gives_symmetric_roll_profiles(steady_run):
@@ -117,6 +122,7 @@ def test_steady_state_does_not_depend_on_the_pseudo_time_step(steady_run, tmp_pa
     assert s2["spinup_steps"] != s1["spinup_steps"]
     assert s2["gap_density"] == pytest.approx(s1["gap_density"], rel=3e-3)
     assert s2["peak_pressure_Pa"] == pytest.approx(s1["peak_pressure_Pa"], rel=0.01)
+    assert s2["gap_pressure_Pa"] == pytest.approx(s1["gap_pressure_Pa"], rel=0.01)
 
 
 @pytest.mark.xfail(strict=True, raises=FemError,

@@ -46,7 +46,7 @@ from workflow_scripts import johanson as J
 GAP_DENSITY_KEYS = ("gap_density", "gap_relative_density", "rho_gap")
 # FEM summary.json numbers quoted under the table as the FEM reports them (its force includes the
 # shear term R ∫ τ sin θ dθ, the table's recomputed force does not, like Johanson's).
-FEM_REPORTED_KEYS = ("peak_pressure_Pa", "nip_angle_deg", "neutral_angle_deg", "gap_density",
+FEM_REPORTED_KEYS = ("peak_pressure_Pa", "gap_pressure_Pa", "nip_angle_deg", "neutral_angle_deg", "gap_density",
                      "gap_density_mass_balance", "roll_force_per_width_N_per_m", "roll_torque_per_width_N",
                      "mass_relative_difference", "roll_entry_angle_deg")
 PROFILE_COLUMNS = ("time", "roll", "angle_deg", "pressure", "shear")

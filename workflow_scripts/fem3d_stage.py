@@ -165,6 +165,9 @@ def convert_outputs(run_dir: Path, out_dir: Path, params: Mapping, balance: Mapp
         "dimension": 3,
         "velocity_element": element,
         "peak_pressure_Pa": float(profile["pressure"].max()),
+        # section mean of -sigma_yy at the narrowest gap, mean over the recorded steps: the
+        # refinement measure of the peak (the pointwise maximum carries element-scale noise, output.idp)
+        "gap_pressure_Pa": float(rec["gap_pressure"].mean()),
         "nip_angle_deg": float(np.nanmean(nip)) if np.isfinite(nip).any() else None,
         "neutral_angle_deg": float(np.mean(neutral)),
         "gap_density": float(rec_gap.mean()),   # exact face mean over g x w_R, from FreeFEM
