@@ -233,11 +233,15 @@ fem:
     anderson_depth: 5       # Anderson-mixing history of the Picard iteration (2-D)
     anderson_damping: 1.0   # -, mixing parameter beta in (0, 1]
     rate_regularization: 1.0e-3  # 1/s, strain rate below which the plastic powder is treated as viscous (eta <= B'X / (3 this))
-    slip_regularization: 0.01    # -, Coulomb law regularisation velocity / roll surface speed
+    # -, Coulomb law regularisation velocity / roll surface speed. The nip's real slip is 1-3 % of
+    # the roll speed; at 0.01 it was of the regularisation's size and the stick/slip edge (nip angle)
+    # moved with the mesh (3-25 deg); at 1e-3 the contact slips up to the neutral point and the
+    # integral quantities change by < 0.2 % (uniform-feed, 11 x 16)
+    slip_regularization: 1.0e-3
     contact_penalty: 1000.0 # -, roll and wall no-penetration penalty in units of (2 eta + dt K_t) / h
   output:
     vtk_every: 10           # recorded steps between .vtu snapshots (0 = last only is not written)
-    slip_threshold: 0.95    # -, |tau| / (mu p_n) below which the roll contact counts as sticking (nip angle)
+    slip_threshold: 0.95    # -, tau / (mu p_n) below which the roll contact counts as sticking (nip angle)
 
 # ----------------------------------------------------------------------------------------------
 # Materials stage (rules/materials.smk): plots of the DPC material fem.material and the closed-die

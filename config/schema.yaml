@@ -280,7 +280,7 @@ properties:
           anderson_depth: {type: integer, minimum: 1, maximum: 50, default: 5, description: "Anderson-mixing history length"}
           anderson_damping: {type: number, exclusiveMinimum: 0, maximum: 1, default: 1.0, description: "-, Anderson mixing parameter"}
           rate_regularization: {type: number, exclusiveMinimum: 0, maximum: 10, default: 1.0e-3, description: "1/s, rigid-zone strain-rate regularisation"}
-          slip_regularization: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.01, description: "-, Coulomb regularisation velocity / roll surface speed"}
+          slip_regularization: {type: number, exclusiveMinimum: 0, maximum: 1, default: 1.0e-3, description: "-, Coulomb regularisation velocity / roll surface speed"}
           contact_penalty: {type: number, exclusiveMinimum: 0, maximum: 1.0e+9, default: 1000.0, description: "-, roll and wall no-penetration penalty in units of (2 eta + dt K_t)/h"}
       output:
         type: object
@@ -288,7 +288,7 @@ properties:
         default: {}
         properties:
           vtk_every: {type: integer, minimum: 0, maximum: 100000, default: 10, description: "recorded steps between .vtu snapshots (0: none)"}
-          slip_threshold: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.95, description: "-, |tau|/(mu p_n) below which the contact sticks"}
+          slip_threshold: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.95, description: "-, tau/(mu p_n) below which the contact sticks (signed: forward slip is not gross slip)"}
 
   materials:
     type: object

@@ -91,6 +91,10 @@ def test_neutral_angle_found_by_linear_interpolation():
     ang = np.linspace(0.0, 60.0, 41)
     assert neutral_angle(ang, 1e5 * (ang - 4.3)) == pytest.approx(4.3, abs=1e-12)
     assert neutral_angle(ang, np.full_like(ang, 1e5)) == 0.0   # no sign change -> the gap
+    # powder faster than the roll at the entry as well (a DEM feed can do that): not the neutral point
+    tau = 1e5 * (ang - 4.3)
+    tau[ang > 50.0] = -1e5
+    assert neutral_angle(ang, tau) == pytest.approx(4.3, abs=1e-12)
 
 
 def test_end_of_gross_slip_linear_ratio():
@@ -101,3 +105,13 @@ def test_end_of_gross_slip_linear_ratio():
     p = np.full_like(ang, 1e7)
     assert end_of_gross_slip(ang, 0.4 * p * ratio, p, 0.4, 0.95) == pytest.approx(19.0, abs=1e-12)
     assert math.isnan(end_of_gross_slip(ang, 0.4 * p, p, 0.4, 0.95))   # slips everywhere
+
+
+def test_forward_slip_at_the_gap_is_not_the_gross_slip_of_the_nip():
+    # powder faster than the roll (tau = -mu p) up to 2 deg, then tau/(mu p) rises linearly to
+    # saturated backward slip (1) at 12 deg: the nip is where the backward slip saturates (0.95 at
+    # 11.75 deg), not the saturated forward slip at the gap (|tau| = mu p there)
+    ang = np.linspace(0.0, 60.0, 121)
+    ratio = np.clip((ang - 2.0) / 5.0 - 1.0, -1.0, 1.0)
+    p = np.full_like(ang, 1e7)
+    assert end_of_gross_slip(ang, 0.4 * p * ratio, p, 0.4, 0.95) == pytest.approx(11.75, abs=1e-12)

@@ -115,7 +115,7 @@ def fem_parameters(cfg: Mapping, inlet_file: str | Path) -> dict:
         "aaDepth": int(_get(solver, "anderson_depth", 5)),
         "aaDamping": float(_get(solver, "anderson_damping", 1.0)),
         "rateReg": float(_get(solver, "rate_regularization", 1.0e-3)),
-        "slipRegRel": float(_get(solver, "slip_regularization", 0.01)),
+        "slipRegRel": float(_get(solver, "slip_regularization", 1.0e-3)),
         "penaltyFactor": float(_get(solver, "contact_penalty", 1.0e3)),
         "outletPrescribed": int(outlet == "roll_speed"),
         "rhoInitialGap": 0.0,   # run_fem sets the mass-balance gap density when fem.time.prefill_nip
@@ -137,19 +137,25 @@ def material_parameters(cfg: Mapping) -> dict:
 # -------------------------------------------------------------------------- post-processing
 def end_of_gross_slip(angle_deg: np.ndarray, shear: np.ndarray, pressure: np.ndarray, mu: float,
                       threshold: float = 0.95) -> float:
-    """Nip angle [deg]: the edge of the sticking zone adjacent to the narrowest gap, i.e. going from
-    the gap towards the entry, the first angle where the friction saturates,
-    |tau| >= threshold * mu * p_n (end of gross slip; Johanson's nip angle).
+    """Nip angle [deg]: the end of the gross (backward) slip nearest to the narrowest gap, i.e. going
+    from the gap towards the entry, the first angle where the roll drags the powder with saturated
+    friction, tau / (mu p_n) >= threshold (tau > 0: roll faster than the powder; Johanson's nip angle).
 
     DECISION: searched from the gap outwards. Searching from the entry (the first unsaturated point)
     picked isolated near-stick points in the lightly loaded feed zone (45 deg at CI resolution)
     instead of the stick zone that Johanson's nip angle bounds.
-    Linear interpolation of the saturation ratio between the two profile points that bracket the
-    threshold; NaN if the contact slips at the gap already, the entry angle if it never slips.
+    DECISION: the signed ratio, so the forward slip between the neutral point and the gap (tau < 0,
+    powder faster than the roll) is not counted as the gross slip that ends at the nip. With a small
+    friction regularisation (fem.solver.slip_regularization) the contact slips forward up to the
+    neutral point and backward beyond it, and the nip angle is then the neutral angle plus a sticking
+    zone narrower than a roll segment.
+    Linear interpolation of the ratio between the two profile points that bracket the threshold; NaN
+    if the roll drags the powder with saturated friction at the gap already (no sticking zone), the
+    entry angle if it never does.
     """
     order = np.argsort(angle_deg)                              # gap -> entry
     a = np.asarray(angle_deg, float)[order]
-    ratio = np.abs(np.asarray(shear, float)[order]) / np.maximum(mu * np.asarray(pressure, float)[order], 1e-300)
+    ratio = np.asarray(shear, float)[order] / np.maximum(mu * np.asarray(pressure, float)[order], 1e-300)
     saturated = np.nonzero(ratio >= threshold)[0]
     if saturated.size == 0:
         return float(a[-1])
@@ -162,14 +168,19 @@ def end_of_gross_slip(angle_deg: np.ndarray, shear: np.ndarray, pressure: np.nda
 
 
 def neutral_angle(angle_deg: np.ndarray, shear: np.ndarray) -> float:
-    """Neutral angle [deg]: the first sign change of the shear traction (roll drags the powder,
-    tau > 0, upstream; powder faster than the roll, tau < 0, downstream), entry -> gap, linearly
-    interpolated; 0 if tau does not change sign before the gap."""
-    order = np.argsort(angle_deg)[::-1]
+    """Neutral angle [deg]: where the shear traction changes sign nearest to the gap (roll drags the
+    powder, tau > 0, upstream; powder faster than the roll, tau < 0, downstream), linearly
+    interpolated; 0 if tau does not change sign before the gap.
+
+    DECISION: searched from the gap outwards (the first point where tau turns positive). Searched
+    from the entry it picked a sign change in the feed zone: a DEM feed can move faster than the
+    roll surface at the entry (ci scene, bottom roll at 59 deg), which is no neutral point of the nip.
+    """
+    order = np.argsort(angle_deg)                              # gap -> entry
     a = np.asarray(angle_deg, float)[order]
     tau = np.asarray(shear, float)[order]
-    change = np.nonzero((tau[:-1] > 0) & (tau[1:] <= 0))[0]
-    if change.size == 0:
+    change = np.nonzero((tau[:-1] <= 0) & (tau[1:] > 0))[0]
+    if change.size == 0 or tau[0] > 0:
         return 0.0
     k = change[0]
     w = tau[k] / (tau[k] - tau[k + 1]) if tau[k] != tau[k + 1] else 0.0

@@ -8,15 +8,14 @@ compaction:
   model: fem
 fem:
   dimension: 2
-  # (owner: FEM stage) CI resolution: 21 inlet nodes (3 mm), 24 graded roll-arc segments. The
-  # barotropic-cap spin-up (fem.time.spinup_cfl 0.5) needs ~110 steps here on a uniform feed at
-  # rho_gap 0.57 (65 s on a loaded 2-core VM) and ~240 at rho_gap 0.76 (140 s).
-  # Open (issue #9): on this scene's DEM feed (period mean rho_gap 0.63, profile 5-15 mm/s across y)
-  # the spin-up does not converge yet: the Picard iteration stagnates at residuals 1.2-1.8e-4 (above
-  # fem.solver.tolerance) and the mass imbalance wanders by +-5 % over ~50-step cycles.
-  mesh: {inlet_ny: 21, n_axial: 24}
-  # steady: the period-mean DEM feed (the physical-time run leaves the spun-up state, issue #9)
-  time: {mode: steady, screw_periods: 1, spinup_max_steps: 400}   # ci feed: 272 steps (2026-12-13)
+  # (owner: FEM stage) CI resolution: 11 inlet nodes (6 mm), 16 graded roll-arc segments, the mesh
+  # the FEM tests run (1.6k velocity DOFs). Measured (2026-12-13, loaded 2-core VM) on this scene's
+  # DEM feed: 88 spin-up steps, 12 s (the 21 x 24 mesh: 274 steps, 60 s); against 21 x 24 the gap
+  # density differs by 0.12 %, the gap pressure by 4.4 %, the roll force by 1 %
+  # (bench/bench_fem2d_refinement.py has the uniform-feed errors of each mesh).
+  mesh: {inlet_ny: 11, n_axial: 16}
+  # steady: the period-mean DEM feed (the physical-time run leaves the spun-up state, issue #6)
+  time: {mode: steady, screw_periods: 1, spinup_max_steps: 400}
   solver: {tolerance: 1.0e-4, max_iterations: 40}
   output: {vtk_every: 5}
 
