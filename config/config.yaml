@@ -221,6 +221,10 @@ fem:
     # in physical time with the periodic inlet (its stability is an open problem, issue #9).
     mode: periodic
     spinup_max_steps: 200   # spin-up steps before the run is declared not steady
+    # 2-D, mode periodic (issue #9): after the local pseudo-time spin-up, steps of fem.time.step with the
+    # period-mean feed until the spin-up criteria hold with the recorded scheme; the local spin-up alone
+    # left the dilated feed zone 3 % too full and the recorded run drifted. 0 skips it.
+    settle_max_steps: 2000
     spinup_tolerance: 1.0e-3  # -, spin-up ends when |mass_in - mass_out| / mass_in and max|drho/dt| g / (omega R) are below this
     # DECISION: start from the mass-balance nip (rho h = rho_gap g / 2, rho_gap from the a-priori balance);
     # from rho_in everywhere the spin-up passes through a starved nip first and takes longer.

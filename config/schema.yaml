@@ -268,6 +268,7 @@ properties:
           record_mass_tolerance: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.01, description: "-, largest relative mass imbalance of a recorded step of a one-phase (steady) feed"}
           mode: {enum: [steady, periodic], default: periodic, description: "steady = spin-up steady state under the period-mean feed is the result; periodic = also the recorded physical-time run"}
           spinup_max_steps: {type: integer, minimum: 1, maximum: 100000, default: 200, description: "spin-up steps before the run counts as not steady"}
+          settle_max_steps: {type: integer, minimum: 0, maximum: 1000000, default: 2000, description: "2-D, mode periodic: physical-time steps (fem.time.step) after the spin-up until the steady state holds with the recorded scheme (0: skip)"}
           spinup_tolerance: {type: number, exclusiveMinimum: 0, maximum: 0.5, default: 1.0e-3, description: "-, relative mass imbalance that ends the spin-up"}
           prefill_nip: {type: boolean, default: true, description: "start the spin-up with the nip filled to the mass-balance density profile"}
       solver:

@@ -4,13 +4,15 @@ Physical acceptance tests on the steady state the spin-up reaches for a uniform 
 mass out within 1 %, gap density within 2 % of the a-priori mass balance, fields symmetric about
 y = 0 for a symmetric feed, and a steady state that does not depend on the pseudo-time step.
 At a realistic ribbon density (feed 2.65 mm/s, rho_gap 0.76, issue #9) the spin-up converges too.
-The recorded physical-time run leaves the spun-up state (issue #9, open): for the under-fed rolls
-(rho_gap 0.57; the feed zone is dilated to ~0.15-0.28 < rho_in to pass the small inflow) the nip
-densifies and draws more than the inflow, faster with a smaller time step (0.05 s: rho_gap 0.63 at
-t = 0.5 s; 0.0125 s: 0.70), so it is an instability of the model's state in physical time, not a
-time-step error; at rho_gap 0.76 the same drift is slower (0.2 % in 0.5 s, 3 % mass imbalance by
-1.25 s). It is a strict xfail below, so the day it holds, pytest reports XPASS as a failure and the
-marker must go.
+The recorded physical-time run (issue #9): the local pseudo-time spin-up alone is not a converged
+steady state of the recorded scheme (its per-cell steps up to 2 s make the volumetric term so stiff
+that the Picard map is nearly the identity: residual 3e-5 there, 3e-2 for the same state with
+dt 0.0125 s). Measured on this 11 x 16 mesh at rho_gap 0.57: the dilated feed zone still held 3.3 %
+too much mass, and a recorded run started there expelled it in a ~10 s excursion (mass out up to
+10 % above in, rho_gap up to 0.63; dt-converged: rho_gap at t = 0.25 s 0.57462 with dt 0.0125,
+0.57478 with 0.00625; dt 0.05 only damps it, 0.32 % at most in 0.5 s) before settling back to the
+mass balance. So a recorded run first settles in physical time with the recorded scheme
+(fem.time.settle_max_steps; ~950 steps of 0.0125 s here), and then stays steady.
 """
 import shutil
 
@@ -19,7 +21,7 @@ import pandas as pd
 import pytest
 
 from workflow_scripts.config import load_config
-from workflow_scripts.fem_stage import FemError, run_fem
+from workflow_scripts.fem_stage import run_fem
 from workflow_scripts.inlet import fem_inlet_nodes, uniform_feed, write_inlet_velocity
 from workflow_scripts.validation import validate_config
 
@@ -125,13 +127,16 @@ def test_steady_state_does_not_depend_on_the_pseudo_time_step(steady_run, tmp_pa
     assert s2["gap_pressure_Pa"] == pytest.approx(s1["gap_pressure_Pa"], rel=0.01)
 
 
-@pytest.mark.xfail(strict=True, raises=FemError,
-                   reason="under-fed rolls (rho_gap 0.57): the recorded physical-time run leaves the "
-                          "spin-up steady state (gap density 0.57 -> 0.63 within 0.5 s, faster with a "
-                          "smaller time step: an instability of the model's state, issue #9)")
 def test_underfed_recorded_run_stays_steady(tmp_path):
-    # 0.4 screw periods = 10 steps of 0.05 s: enough to exceed the 1 % per-step mass tolerance
-    run_steady(steady_config(screw_periods=0.4), tmp_path, require_steady=True)
+    # issue #9: 0.4 screw periods = 40 steps of 0.0125 s after the physical-time settling. DECISION:
+    # dt 0.0125, not the default 0.05: the dt K_t term damps a departure at 0.05 (the unsettled state
+    # stayed within 0.32 % for 0.5 s there, but not at dt <= 0.0125). require_steady: the stage
+    # refuses a per-step mass imbalance above 1 % and any non-converged step.
+    s = run_steady(steady_config(screw_periods=0.4, step=0.0125), tmp_path, require_steady=True)
+    assert s["settle_steps"] > 0 and s["spinup_converged"]
+    assert s["max_step_mass_relative_difference"] < 0.01
+    assert s["gap_density_drift"] < 1e-3
+    assert s["gap_density"] == pytest.approx(s["gap_density_mass_balance"], rel=0.02)
 
 
 @pytest.fixture(scope="module")

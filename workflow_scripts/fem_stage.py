@@ -108,6 +108,8 @@ def fem_parameters(cfg: Mapping, inlet_file: str | Path) -> dict:
         "dtSpinup": float(_get(tcfg, "spinup_step", 2.0)),
         "spinupCfl": float(_get(tcfg, "spinup_cfl", 1.0)),
         "nSpinupMax": int(_get(tcfg, "spinup_max_steps", 200)),
+        # steady mode records the spun-up state itself; only a recorded run settles first (issue #9)
+        "nSettleMax": 0 if mode == "steady" else int(_get(tcfg, "settle_max_steps", 2000)),
         "spinupTol": float(_get(tcfg, "spinup_tolerance", 1.0e-3)),
         "nlTol": float(solver["tolerance"]),
         "spinupNlTol": float(_get(solver, "spinup_tolerance", 1.0e-4)),
@@ -224,6 +226,8 @@ def solver_record(info: Mapping, rec: pd.DataFrame, spin: pd.DataFrame, wall_sec
         "spinup_steps": int(info["spinup_steps"]),
         "spinup_converged": bool(info["spinup_converged"]),
         "spinup_mass_imbalance": float(info["spinup_imbalance"]),
+        "settle_steps": int(info.get("settle_steps", 0)),   # 2-D recorded runs: physical-time settling
+        "settle_time_s": float(info.get("settle_time", 0.0)),
         "steps": int(len(rec)),
         "nonlinear_iterations_per_step": [int(i) for i in rec["iterations"]],
         "spinup_iterations_per_step": [int(i) for i in spin["iterations"]],
