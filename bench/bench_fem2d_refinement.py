@@ -19,11 +19,12 @@ The quantities are those of the spin-up's steady state (the uniform-feed scene r
 steady), because the recorded physical-time run leaves it (issue #9, tests/test_fem2d_steady.py).
 41 x 64 did not finish within the 8-minute cap of a single run (62 spin-up steps in 7 min, session 2),
 and 7 x 8 is too coarse (its spin-up leaves (0, 1)); hence the 1.5-ratio sequence 9 x 12, 13 x 18,
-19 x 27. Measured 2026-12-13 on the loaded 2-core VM (slip regularisation 1e-3, tolerance 2e-4):
-986 / 2150 / 4810 velocity DOFs in 8 / 42 / 105 s; gap pressure 19.95 / 19.01 / 18.59 MPa (order 2.0,
-limit 18.24 MPa); gap density 0.57261 / 0.56977 / 0.56967 (order 8: converged to 1e-4 at 13 x 18);
-nip angle 1.7 / 1.1 / 1.4 deg (the neutral point plus one roll segment); the pointwise peak and
-the roll force (127.1 / 115.0 / 115.9 kN/m) have no order.
+19 x 27. Measured 2026-12-13 on the loaded 2-core VM (corner cap flow, frictionless chamber walls,
+slip regularisation 1e-3, tolerance 2e-4): 986 / 2150 / 4810 velocity DOFs; gap pressure 19.76 /
+19.01 / 18.57 MPa (order 1.3, limit 17.9 MPa); gap density 0.57247 / 0.56977 / 0.56950 (order 5.7,
+limit 0.56947); the pointwise peak (20.86 / 19.91 / 20.06 MPa) and the roll force (127.2 / 114.8 /
+115.9 kN/m) have no order. With the associated cap flow the gap pressure does not converge (21.0 /
+18.0 / 14.2 MPa; fem.cap_flow_rule in config/config.yaml).
 """
 import argparse
 import json

@@ -186,11 +186,20 @@ fem:
   inlet_relative_density: 0.30   # - (Mazor §2.4: tapped 0.47 g/cm^3 / true 1.56 g/cm^3)
   friction_roll: 0.40       # - Coulomb (Mazor §2.4)
   friction_cheek: 0.40      # - Coulomb (Mazor §2.4)
-  # 3-D: friction of the chamber walls (top/bottom y = +-w/2 and the tapered side walls, z1..z2), which
-  # Mazor does not give; default (absent) = friction_cheek, the plane-strain DECISION (stationary steel)
-  # friction_chamber_3d: 0.40
-  # Plane strain (dimension 2): the chamber walls y = +-w/2 (z1..z2) take friction_cheek (DECISION:
-  # stationary steel like the cheek plates); the cheek plates themselves are out of plane.
+  # Chamber walls (top/bottom y = +-w/2 and, in 3-D, the tapered side walls, z1..z2; in plane strain
+  # the walls y = +-w/2). DECISION: frictionless, as in Mazor §2.4, which gives Coulomb friction on the
+  # rolls and the cheek plates only. Measured on the 3-D tapered chamber (5 x 7 x 10, uniform feed):
+  # 0 converges in 74 spin-up steps; 0.4 (the cheek value, this key's former default) ends as a
+  # jammed near-wall plug at rho 0.996 and 237 MPa (peak roll pressure 65 MPa against 25); in plane
+  # strain 0 and 0.4 give the same gap density to 0.05 %.
+  friction_chamber: 0.0     # - Coulomb
+  # Cap flow rule (freefem/barotropic_cap.idp): associated | corner. Absent: associated in 3-D,
+  # corner in plane strain. Measured (2026-12-13, uniform feed rho_gap 0.57): the 3-D tapered chamber
+  # jams with corner and converges with associated (74 spin-up steps); in plane strain corner
+  # converges under refinement (9x12/13x18/19x27: gap pressure 19.76/19.01/18.57 MPa, order 1.3),
+  # associated does not (21.0/18.0/14.2 MPa: the section mean at the free outlet keeps falling; the
+  # roll force converges, 147/134/132 kN/m, and the gap density stays within 1.6 % of the balance).
+  # cap_flow_rule: associated
   outlet: traction_free     # traction_free | roll_speed: outlet at the narrowest gap (2-D; see freefem/plane_strain/forms.idp)
   mesh:
     inlet_nx: 20            # FEM inlet nodes across x (Mazor: 61 x 20 inlet nodes)

@@ -246,7 +246,8 @@ properties:
       inlet_relative_density: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
       friction_roll: {$ref: "#/$defs/nonnegative", maximum: 2}
       friction_cheek: {$ref: "#/$defs/nonnegative", maximum: 2}
-      friction_chamber_3d: {$ref: "#/$defs/nonnegative", maximum: 2, description: "-, 3-D: Coulomb friction of the chamber walls z1..z2 (absent: fem.friction_cheek)"}
+      friction_chamber: {$ref: "#/$defs/nonnegative", maximum: 2, default: 0.0, description: "-, Coulomb friction of the chamber walls z1..z2 (Mazor: none)"}
+      cap_flow_rule: {enum: [associated, corner], description: "where a deforming cell sits on the DPC cap (absent: associated in 3-D, corner in plane strain)"}
       mesh:
         type: object
         additionalProperties: false

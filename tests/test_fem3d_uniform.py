@@ -3,20 +3,24 @@
 Real FreeFEM runs on the scene uniform-feed-3d's coarse mesh (5 x 7 inlet nodes, 10 layers,
 1200 tetrahedra), each once per module:
 
-* ``short_run``: 6 spin-up steps (P1b) with uniform pseudo-time steps (fem.time.spinup_cfl = 0), enough to
+* ``short_run``: 6 spin-up steps (P2) with uniform pseudo-time steps (fem.time.spinup_cfl = 0), enough to
   check what must hold at every step: the discrete mass balance of the conservative density scheme
   (domain mass change = dt (in - out)), the prescribed inflow, fields mirror-symmetric in x and in y
   (mesh, feed and geometry are), the across-width gap tables;
-* ``straight_run``: the steady state (P2) of the chamber without the side-wall taper (rolls and cheek
+* ``chamber_run`` (straight): the steady state (P2) of the chamber without the side-wall taper (rolls and cheek
   plates as wide as the 6 cm chamber, U = 2 mm/s: the plane-strain uniform-feed case extruded
   between two cheek plates with friction), with the acceptance tests of the issue: converged spin-up,
   mass in = mass out (1 %), the gap density of the 3-D mass balance
   rho_gap v_exit g w_R = rho_in ∫ v_z dA (2 %), symmetry in x and y of the steady fields;
-The scene itself (the README chamber: side walls tapering from 6 cm at z1 to the 3.8 cm rolls at
-z2) does not reach a steady state yet: after the spin-up's gap-density overshoot a cell at the inlet
-edge of the tapered side wall compacts to rho = 1 (issue #6 report). That run costs 60-250 s
-before it stops, so it is not in CI: bench/bench_fem3d_refinement.py (default: the scene) runs it
-and records the failure; the straight chamber above carries the acceptance tests meanwhile.
+* ``chamber_run`` (tapered): the README chamber (side walls tapering from 6 cm at z1 to the 3.8 cm rolls at
+  z2, U = 1.27 mm/s, rho_gap 0.574) with frictionless chamber walls z1..z2 (fem.friction_chamber
+  default 0; Mazor §2.4 gives friction on the rolls and cheek plates only), the same acceptance tests.
+  It needs the associated cap flow of freefem/barotropic_cap.idp (issue #6): with the
+  corner flow rule the taper jams (rho -> 1 at the inlet edge of the tapered walls, with or without
+  wall friction). With it, measured on this mesh: mu_chamber = 0 converges in 74 steps, first-layer
+  density <= 0.43; 0.2 in 136 steps with a dense near-wall plug (first layer up to 0.81); 0.4 in
+  126 steps with the inlet-corner cells at rho 0.996 and 237 MPa (peak roll pressure 65 MPa against
+  25, symmetry only 5e-6), a jammed plug rather than a flow, so the friction is part of the case.
 Plus cheap checks of the stage's refusals and post-processing.
 """
 import shutil
@@ -59,25 +63,29 @@ def write_feed(cfg, path, velocity=FEED):
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("fem3d_short")
-    # P1b (the every-step facts do not depend on the element; P2 costs 2.5 x more per step)
-    cfg = config_3d({"mesh": {"velocity_element_3d": "P1b"},
-                     "time": {"spinup_max_steps": 6, "spinup_cfl": 0.0, "spinup_step": 0.25}})
+    # P2, the production element (P1b was 2.5 x cheaper per step, but with the associated cap flow
+    # its Picard iterates broke the mirror symmetry by 0.7 % within 6 steps)
+    cfg = config_3d({"time": {"spinup_max_steps": 6, "spinup_cfl": 0.0, "spinup_step": 0.25}})
     summary = run_fem3d(cfg, write_feed(cfg, out / "inlet_velocity.txt"), out / "fem", log=out / "fem.log",
                         require_steady=False)
     return out / "fem", summary
 
 
 STRAIGHT = {"geometry": {"rolls": {"width": SIDE}}, "feed": {"uniform_velocity": 2e-3}}   # rho_gap 0.573
+# the two acceptance chambers: overrides, feed [m/s], roll width [m], spin-up step bound (measured
+# 26 straight, 74 tapered; about 2x margin)
+CHAMBERS = {"straight": (STRAIGHT, 2e-3, SIDE, 100), "tapered": ({}, FEED, WIDTH, 150)}
 
 
-@pytest.fixture(scope="module")
-def straight_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fem3d_straight")
-    cfg = config_3d(**STRAIGHT)
+@pytest.fixture(scope="module", params=sorted(CHAMBERS))
+def chamber_run(request, tmp_path_factory):
+    overrides, feed, width, max_steps = CHAMBERS[request.param]
+    out = tmp_path_factory.mktemp(f"fem3d_{request.param}")
+    cfg = config_3d(**overrides)   # frictionless chamber walls by default (fem.friction_chamber)
     # require_steady: the stage itself refuses a run that did not reach a converged steady state
-    summary = run_fem3d(cfg, write_feed(cfg, out / "inlet_velocity.txt", velocity=2e-3), out / "fem",
+    summary = run_fem3d(cfg, write_feed(cfg, out / "inlet_velocity.txt", velocity=feed), out / "fem",
                         log=out / "fem.log", require_steady=True)
-    return out / "fem", summary
+    return request.param, out / "fem", summary, feed, width, max_steps
 
 
 # ------------------------------------------------------------------ every step (short run)
@@ -130,12 +138,13 @@ def _mirror_errors(vtu):
 def test_fields_mirror_symmetric_in_x_and_y(short_run):
     # Mesh (cube flags = 5 with even cell counts), feed and geometry are mirror-symmetric about
     # x = 0 and y = 0 and so is every operation of the solver: the fields are symmetric up to
-    # round-off carried through the steps (measured: 1e-14 after one step, 3e-9 after six, the
-    # spin-up amplifies it). 1e-7 is far below the solver tolerances (nonlinear 1e-4), so a lost
-    # symmetry (a bug breaks it at O(1e-2)) cannot hide in it.
+    # round-off carried through the steps and amplified by the nonlinear iterations (measured with
+    # the associated cap flow, P2, after six steps: density 1e-9, relative pressure 1.5e-7, velocity
+    # 4e-10). 1e-5 is far below the solver tolerances (nonlinear 1e-4), so a lost symmetry (a bug
+    # breaks it at O(1e-2)) cannot hide in it.
     out, _ = short_run
     for axis, (drho, dp, du) in _mirror_errors(sorted((out / "vtk").glob("*.vtu"))[-1]).items():
-        assert drho < 1e-7 and dp < 1e-7 and du < 1e-7, (axis, drho, dp, du)
+        assert drho < 1e-5 and dp < 1e-5 and du < 1e-5, (axis, drho, dp, du)
 
 
 @tool
@@ -162,47 +171,51 @@ def test_gap_tables_across_the_width(short_run):
     assert s["roll_force_per_width_N_per_m"] == pytest.approx(s["roll_force_N"] / WIDTH)
 
 
-# ------------------------------------------------- steady state, straight chamber (acceptance)
+# ------------------------------------------- steady state, straight and tapered chambers (acceptance)
 @tool
 @needs_freefem
-def test_straight_chamber_reaches_a_converged_steady_state(straight_run):
-    _, s = straight_run
-    assert s["spinup_converged"] and s["nonconverged_steps"] == 0 and s["spinup_steps"] < 100
+def test_chamber_reaches_a_converged_steady_state(chamber_run):
+    _, _, s, _, _, max_steps = chamber_run
+    assert s["spinup_converged"] and s["nonconverged_steps"] == 0 and s["spinup_steps"] < max_steps
 
 
 @tool
 @needs_freefem
-def test_straight_chamber_mass_in_equals_mass_out(straight_run):
-    # recorded fluxes [kg/s, whole width]; the spin-up stops at 1e-3, so 1 % is a margin of 10
-    out, s = straight_run
+def test_chamber_mass_in_equals_mass_out(chamber_run):
+    # recorded fluxes [kg/s, whole width]; the spin-up stops at 1e-3, so 1 % is a margin of 10;
+    # the inflow is the prescribed feed over the 6 cm square
+    _, out, s, feed, _, _ = chamber_run
     mass = pd.read_csv(out / "mass_flux.csv")
     assert (np.abs(mass["mass_in"] - mass["mass_out"]) / mass["mass_in"]).max() < 0.01
-    assert mass["mass_in"].iloc[0] == pytest.approx(RHO_TRUE * RHO_IN * 2e-3 * SIDE ** 2, rel=1e-9)
+    assert mass["mass_in"].iloc[0] == pytest.approx(RHO_TRUE * RHO_IN * feed * SIDE ** 2, rel=1e-9)
 
 
 @tool
 @needs_freefem
-def test_straight_chamber_gap_density_matches_3d_mass_balance(straight_run):
-    # rho_gap omega R g w_R = rho_in U w^2 (w_R = w here) if the ribbon leaves at the roll speed; the
-    # exit speed differs from omega R by the forward slip past the neutral point (2-D: 0.7 %), so 2 %
-    _, s = straight_run
-    assert s["gap_density_mass_balance"] == pytest.approx(RHO_IN * 2e-3 * SIDE / (OMEGA_R * GAP), rel=1e-9)
+def test_chamber_gap_density_matches_3d_mass_balance(chamber_run):
+    # rho_gap omega R g w_R = rho_in U w^2 (the powder entering over the 6 cm square leaves over the
+    # rolls) if the ribbon leaves at the roll speed; the exit speed differs from omega R by the
+    # forward slip past the neutral point (measured: gap density 0.9 % below the balance), so 2 %
+    _, _, s, feed, width, _ = chamber_run
+    assert s["gap_density_mass_balance"] == pytest.approx(RHO_IN * feed * SIDE ** 2 / (OMEGA_R * GAP * width), rel=1e-9)
     assert s["gap_density"] == pytest.approx(s["gap_density_mass_balance"], rel=0.02)
 
 
 @tool
 @needs_freefem
-def test_straight_chamber_steady_fields_mirror_symmetric(straight_run):
-    # as for the short run (measured here: density 1e-11, relative pressure 1e-9, velocity 1e-11
-    # after 27 spin-up steps); 1e-7 is far below the solver tolerances (nonlinear 1e-4)
-    out, _ = straight_run
+def test_chamber_steady_fields_mirror_symmetric(chamber_run):
+    # as for the short run (measured: density 1e-11, relative pressure 1e-9, velocity 1e-11 at the
+    # steady state); 1e-7 is far below the solver tolerances (nonlinear 1e-4)
+    case, out, _, _, _, _ = chamber_run
     for axis, (drho, dp, du) in _mirror_errors(sorted((out / "vtk").glob("*.vtu"))[-1]).items():
         assert drho < 1e-7 and dp < 1e-7 and du < 1e-7, (axis, drho, dp, du)
     gap = pd.read_csv(out / "gap.csv").sort_values("x")
     assert np.allclose(gap["p_top"], gap["p_bottom"], rtol=1e-7)
-    # cheek-plate friction holds the powder back at the edges: the profile is not flat, and the
-    # cheek columns are denser than the middle (the plane-strain case cannot show this)
-    assert gap["rho"].iloc[0] > gap["rho"].iloc[len(gap) // 2]
+    assert np.allclose(gap["rho"].to_numpy(), gap["rho"].to_numpy()[::-1], atol=1e-7)
+    if case == "straight":
+        # cheek-plate friction holds the powder back at the edges: the cheek columns are denser than
+        # the middle (the plane-strain case cannot show this; in the taper the middle is denser)
+        assert gap["rho"].iloc[0] > gap["rho"].iloc[len(gap) // 2]
 
 
 def test_inlet_file_of_another_mesh_is_refused(tmp_path):
@@ -222,7 +235,8 @@ def test_parameters_carry_the_width_direction():
     assert p["inletNx"] == cfg["fem"]["mesh"]["inlet_nx"] and p["inletNy"] == cfg["fem"]["mesh"]["inlet_ny"]
     assert p["cheekHalf"] == pytest.approx(0.5 * WIDTH)
     assert velocity_element(cfg) == "P2"
-    assert p["muChamber"] == p["muWall"] == cfg["fem"]["friction_cheek"]   # default: the 2-D choice
+    # Mazor §2.4: friction on the cheek plates (muWall in 3-D), none on the chamber walls by default
+    assert p["muWall"] == cfg["fem"]["friction_cheek"] and p["muChamber"] == 0.0
 
 
 def test_rolls_wider_than_the_chamber_are_refused():

@@ -67,10 +67,11 @@ def fem3d_parameters(cfg: Mapping, inlet_file: str | Path) -> dict:
                          f"{2 * p['chamberHalf']} m] (the side walls taper from the chamber to the cheek plates)")
     p["inletNx"] = nx
     p["cheekHalf"] = cheek
-    # DECISION: Mazor §2.4 gives Coulomb friction on the rolls and the cheek plates only; the chamber
-    # walls (top/bottom y = ±w/2 and the tapered side walls, z1..z2) take fem.friction_chamber_3d
-    # (default = fem.friction_cheek, the plane-strain choice: stationary steel like the cheek plates)
-    p["muChamber"] = float(_get(cfg["fem"], "friction_chamber_3d", p["muWall"]))
+    # Mazor §2.4: Coulomb friction on the rolls and the cheek plates (muWall in 3-D); the chamber walls
+    # (top/bottom y = ±w/2 and the tapered side walls, z1..z2) take fem.friction_chamber (default 0,
+    # config/config.yaml has the measurements behind it)
+    p["muWall"] = float(cfg["fem"]["friction_cheek"])
+    p["muChamber"] = float(_get(cfg["fem"], "friction_chamber", 0.0))
     return p
 
 

@@ -97,8 +97,11 @@ def fem_parameters(cfg: Mapping, inlet_file: str | Path) -> dict:
         "rhoInlet": float(fem["inlet_relative_density"]),
         "rhoTrue": float(cfg["dem"]["particle"]["density"]),
         "muRoll": float(fem["friction_roll"]),
-        # DECISION: the chamber walls are stationary steel like the cheek plates: same friction
-        "muWall": float(fem["friction_cheek"]),
+        "muWall": float(_get(fem, "friction_chamber", 0.0)),   # plane strain: the chamber walls y = ±w/2
+        # cap flow rule (freefem/barotropic_cap.idp): absent, associated in 3-D and corner in plane
+        # strain (config/config.yaml has the measurements behind the per-dimension default)
+        "capFlowAssociated": int(str(_get(fem, "cap_flow_rule",
+                                          "associated" if int(fem["dimension"]) == 3 else "corner")) == "associated"),
         "inletNy": int(mesh["inlet_ny"]),
         "nRollSeg": int(mesh["n_axial"]),
         "rollGrading": grading,

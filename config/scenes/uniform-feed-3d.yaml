@@ -1,20 +1,16 @@
 # Scene `uniform-feed-3d`: uniform axial inlet velocity, no DEM (stages 1-4 skipped), full 3-D FEM
 # (freefem/compaction3d, issue #6) on a coarse mesh, for users and the 3-D benchmarks.
-#
-# DECISION (until issue #6's tapered chamber converges): the rolls and cheek plates are as wide as
-# the chamber (geometry.rolls.width = chamber side 6 cm), i.e. a straight chamber without the
-# side-wall taper. With the README's taper (6 cm -> 3.8 cm from z1 to z2) the spin-up fails at
-# step ~31: a first-layer cell at the tapered wall's inlet edge compacts to rho = 1 (measured,
-# also without wall friction and with smaller steps). The straight chamber converges (27 spin-up
-# steps, ~90 s on a loaded 2-core VM, mass in = out to 0.05 %, rho_gap within 0.4 % of the balance).
+# The README's machine: side walls tapering from the 6 cm chamber at z1 to the 3.8 cm rolls and
+# cheek plates at z2, frictionless chamber walls (fem.friction_chamber, Mazor §2.4). It converges
+# with the associated cap flow (freefem/barotropic_cap.idp; the corner-only rule jammed the taper):
+# measured 74 spin-up steps, ~215 s on a loaded 2-core VM, mass in = out to 0.1 %, rho_gap 0.9 %
+# below the balance, mirror-symmetric to 1e-10 (tests/test_fem3d_uniform.py).
 scene: uniform-feed-3d
 feed:
   source: uniform
-  # m/s. 3-D mass balance (DESIGN §6): rho_gap = rho_in U w^2 / (omega R g w_R); with w_R = w = 6 cm
-  # U = 2 mm/s gives rho_gap = 0.573, the plane-strain uniform-feed scene's gap density.
-  uniform_velocity: 0.002
-geometry:
-  rolls: {width: 0.06}
+  # m/s. 3-D mass balance (DESIGN §6): rho_gap = rho_in U w^2 / (omega R g w_R); with w = 6 cm and
+  # w_R = 3.8 cm, U = 1.27 mm/s gives rho_gap = 0.574, the plane-strain uniform-feed scene's value.
+  uniform_velocity: 0.00127
 compaction:
   model: fem
 fem:
@@ -25,5 +21,9 @@ fem:
   # spin-up CFL 1 (not the base 0.5, a plane-strain decision): with P2 here, CFL 0.5 / steps <= 0.5 s
   # let the gap density overshoot to 0.94 until a gap cell reached rho = 1 (step 13).
   time: {mode: steady, screw_periods: 1, spinup_max_steps: 300, spinup_cfl: 1.0}
-  solver: {tolerance: 1.0e-4, max_iterations: 40}
+  # slip regularisation 1e-2 of the roll speed, not the base 1e-3 (a plane-strain decision, where the
+  # nip angle needed it): measured on the straight chamber (frictionless walls), 1e-3 let the spin-up
+  # overshoot until a gap cell reached rho = 1 (step 12), 1e-2 converges in 26 steps; on the tapered
+  # chamber 1e-3 took 155 steps against 74 and broke the mirror symmetry to 3e-6 (1e-2: 2e-11).
+  solver: {tolerance: 1.0e-4, max_iterations: 40, slip_regularization: 1.0e-2}
   output: {vtk_every: 1}

@@ -13,9 +13,9 @@ fem:
   dimension: 2
   # A one-phase feed: the steady state is the answer (fem.time.mode steady). Mesh: 21 inlet nodes,
   # 24 graded roll-arc segments (4.8k velocity DOFs), finer than the CI mesh (11 x 16, the ci scene
-  # and the tests): fem_solve converges in ~110 spin-up steps, 71 s on the loaded 2-core VM (19.8 s
-  # at 11 x 16). Off the refinement study's Richardson limit: gap density 0.05 %, gap pressure 1.8 %
-  # (11 x 16: 0.2 % and 5.7 %).
+  # and the tests): fem_solve converges in ~110 spin-up steps, 71 s on the loaded 2-core VM (14-20 s
+  # at 11 x 16). Off the refinement study's Richardson limit at 19 x 27 (close to this mesh): gap
+  # density 0.01 %, gap pressure 3.7 % (11 x 16: 0.2 % and 7.6 %).
   mesh: {inlet_ny: 21, n_axial: 24}
   time: {mode: steady, screw_periods: 1, spinup_max_steps: 300}
   solver: {tolerance: 1.0e-4, max_iterations: 40}
