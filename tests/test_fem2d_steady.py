@@ -108,15 +108,15 @@ def test_peak_pressure_close_to_cap_pressure_of_gap_density(steady_run):
     assert 0.5 * pb < s["gap_pressure_Pa"] < 2.0 * pb
 
 
-def test_symmetric_feed_gives_symmetric_roll_profiles(tmp_path):
+def test_symmetric_feed_gives_symmetric_roll_profiles(steady_run):
     # mirror-symmetric mesh and feed, full domain without a symmetry condition: top and bottom
-    # differ by the nonlinear solve's error only. With the associated cap flow the Picard iteration
-    # does not keep the round-off symmetric (the corner-only rule did, 1e-11): measured 3e-3 of the
-    # peak at nonlinear tolerance 1e-4 and 7e-6 at 1e-6, so it follows the solver tolerance. At 1e-6,
-    # 1e-4 of the peak still flags any asymmetric term (a macro bug once gave 30 %).
-    run_steady(steady_config(mode="steady", nl_tolerance=1e-6), tmp_path, require_steady=True)
-    dp, dtau = roll_asymmetry(tmp_path / "fem")
-    assert dp < 1e-4 and dtau < 1e-4, (dp, dtau)
+    # differ by round-off amplified by the nonlinear iterations only (corner cap flow, the plane-strain
+    # default: measured ~1e-11); 1e-6 of the peak pressure would still flag any asymmetric term (a
+    # macro bug once gave 30 %). (With fem.cap_flow_rule associated the iteration does not keep the
+    # round-off symmetric: 3e-3 of the peak at nonlinear tolerance 1e-4, 7e-6 at 1e-6.)
+    out, _ = steady_run
+    dp, dtau = roll_asymmetry(out)
+    assert dp < 1e-6 and dtau < 1e-6, (dp, dtau)
 
 
 def test_steady_state_does_not_depend_on_the_pseudo_time_step(steady_run, tmp_path):
@@ -162,10 +162,9 @@ def test_spinup_converges_at_a_realistic_ribbon_density(dense_run):
     # the same 1 % and 2 % as at rho_gap 0.57 (forward slip past the neutral point: a fraction of a percent)
     assert s["mass_relative_difference"] < 0.01
     assert s["gap_density"] == pytest.approx(s["gap_density_mass_balance"], rel=0.02)
-    # symmetric feed, mirror-symmetric mesh: the dense nip stays symmetric to the solver's error (at
-    # nonlinear tolerance 1e-4: 3e-3 of the peak at rho_gap 0.57, 4e-4 here; see the symmetry test)
+    # symmetric feed, mirror-symmetric mesh: the dense nip stays symmetric (as at 0.57, 1e-6 of the peak)
     dp, dtau = roll_asymmetry(out)
-    assert dp < 1e-2 and dtau < 1e-2, (dp, dtau)
+    assert dp < 1e-6 and dtau < 1e-6, (dp, dtau)
 
 
 def test_steady_mode_writes_the_spun_up_state_once(steady_run):

@@ -3,7 +3,7 @@
 Real FreeFEM runs on the scene uniform-feed-3d's coarse mesh (5 x 7 inlet nodes, 10 layers,
 1200 tetrahedra), each once per module:
 
-* ``short_run``: 6 spin-up steps (P2) with uniform pseudo-time steps (fem.time.spinup_cfl = 0), enough to
+* ``short_run``: 6 spin-up steps (P1b, corner cap flow) with uniform pseudo-time steps (fem.time.spinup_cfl = 0), enough to
   check what must hold at every step: the discrete mass balance of the conservative density scheme
   (domain mass change = dt (in - out)), the prescribed inflow, fields mirror-symmetric in x and in y
   (mesh, feed and geometry are), the across-width gap tables;
@@ -23,6 +23,7 @@ Real FreeFEM runs on the scene uniform-feed-3d's coarse mesh (5 x 7 inlet nodes,
   25, symmetry only 5e-6), a jammed plug rather than a flow, so the friction is part of the case.
 Plus cheap checks of the stage's refusals and post-processing.
 """
+import os
 import shutil
 
 import meshio
@@ -63,21 +64,26 @@ def write_feed(cfg, path, velocity=FEED):
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("fem3d_short")
-    # P2, the production element (P1b was 2.5 x cheaper per step, but with the associated cap flow
-    # its Picard iterates broke the mirror symmetry by 0.7 % within 6 steps)
-    cfg = config_3d({"time": {"spinup_max_steps": 6, "spinup_cfl": 0.0, "spinup_step": 0.25}})
+    # P1b and the corner cap flow: the every-step facts depend on neither, and P1b costs 2.5 x less
+    # per step than P2 (with the associated flow, P1b's Picard iterates broke the mirror symmetry by
+    # 0.7 % within 6 steps; the converged P2 runs below carry the symmetry test of that rule)
+    cfg = config_3d({"mesh": {"velocity_element_3d": "P1b"}, "cap_flow_rule": "corner",
+                     "time": {"spinup_max_steps": 6, "spinup_cfl": 0.0, "spinup_step": 0.25}})
     summary = run_fem3d(cfg, write_feed(cfg, out / "inlet_velocity.txt"), out / "fem", log=out / "fem.log",
                         require_steady=False)
     return out / "fem", summary
 
 
 STRAIGHT = {"geometry": {"rolls": {"width": SIDE}}, "feed": {"uniform_velocity": 2e-3}}   # rho_gap 0.573
-# the two acceptance chambers: overrides, feed [m/s], roll width [m], spin-up step bound (measured
-# 26 straight, 74 tapered; about 2x margin)
+# the acceptance chambers: overrides, feed [m/s], roll width [m], spin-up step bound (measured 26
+# straight, 74 tapered; about 2x margin). CI runs the tapered one, the README's machine; the straight
+# one (cheek-plate friction denser at the edges) passes the same tests (~100 s more) with
+# ROLLSIM_FEM3D_STRAIGHT=1.
 CHAMBERS = {"straight": (STRAIGHT, 2e-3, SIDE, 100), "tapered": ({}, FEED, WIDTH, 150)}
+CHAMBER_CASES = sorted(CHAMBERS) if os.environ.get("ROLLSIM_FEM3D_STRAIGHT") == "1" else ["tapered"]
 
 
-@pytest.fixture(scope="module", params=sorted(CHAMBERS))
+@pytest.fixture(scope="module", params=CHAMBER_CASES)
 def chamber_run(request, tmp_path_factory):
     overrides, feed, width, max_steps = CHAMBERS[request.param]
     out = tmp_path_factory.mktemp(f"fem3d_{request.param}")
@@ -138,13 +144,12 @@ def _mirror_errors(vtu):
 def test_fields_mirror_symmetric_in_x_and_y(short_run):
     # Mesh (cube flags = 5 with even cell counts), feed and geometry are mirror-symmetric about
     # x = 0 and y = 0 and so is every operation of the solver: the fields are symmetric up to
-    # round-off carried through the steps and amplified by the nonlinear iterations (measured with
-    # the associated cap flow, P2, after six steps: density 1e-9, relative pressure 1.5e-7, velocity
-    # 4e-10). 1e-5 is far below the solver tolerances (nonlinear 1e-4), so a lost symmetry (a bug
-    # breaks it at O(1e-2)) cannot hide in it.
+    # round-off carried through the steps (measured: 1e-14 after one step, 3e-9 after six, the
+    # spin-up amplifies it). 1e-7 is far below the solver tolerances (nonlinear 1e-4), so a lost
+    # symmetry (a bug breaks it at O(1e-2)) cannot hide in it.
     out, _ = short_run
     for axis, (drho, dp, du) in _mirror_errors(sorted((out / "vtk").glob("*.vtu"))[-1]).items():
-        assert drho < 1e-5 and dp < 1e-5 and du < 1e-5, (axis, drho, dp, du)
+        assert drho < 1e-7 and dp < 1e-7 and du < 1e-7, (axis, drho, dp, du)
 
 
 @tool

@@ -79,3 +79,11 @@ def test_validation_cli_reports_one_line_and_no_traceback(tmp_path):
     assert "Traceback" not in proc.stderr
     assert proc.stderr.strip().splitlines() == [
         line for line in proc.stderr.strip().splitlines() if line.startswith("config error: operation.screw_rpm")]
+
+
+def test_steady_mode_spinup_looser_than_the_record_tolerance_is_refused():
+    # fem.time.mode steady records the spun-up state: a spin-up stopping at 2 % imbalance would fail
+    # the 1 % record check only after the whole solve (the demo scene did, 2026-12-13)
+    with pytest.raises(ConfigError, match=r"fem\.time\.spinup_tolerance.*record_mass_tolerance"):
+        validate_config(load_config("uniform-feed", {"fem": {"time": {"spinup_tolerance": 0.02}}}))
+    validate_config(load_config("uniform-feed", {"fem": {"time": {"spinup_tolerance": 0.02, "mode": "periodic"}}}))

@@ -325,8 +325,8 @@ def check_recorded_run(cfg: Mapping, summary: Mapping, params: Mapping, vz: np.n
     """Refuse (FemError) a run that did not reach, or did not keep, a converged steady state.
 
     Any feed: over the recorded run (whole screw periods for a periodic feed) the domain mass must
-    not drift, i.e. mean mass in = mean mass out; a one-phase feed must hold it every step (leaving
-    the spin-up's steady state is an instability of the time-dependent problem, not a result).
+    not drift, i.e. mean mass in = mean mass out; a one-phase feed must hold it every step. In
+    fem.time.mode steady the record is the spun-up state itself, so its imbalance is the spin-up's.
     """
     steady_feed = bool(np.all(np.asarray(vz) == np.asarray(vz)[0]))   # one phase, or all phases equal
     record_tol = float(_get(cfg["fem"]["time"], "record_mass_tolerance", 0.01))
@@ -337,8 +337,12 @@ def check_recorded_run(cfg: Mapping, summary: Mapping, params: Mapping, vz: np.n
             f"mass imbalance is {imbalance:.3g} > fem.time.record_mass_tolerance "
             f"= {record_tol} (gap density drifted by {summary['gap_density_drift']:.3g}). The spin-up steady "
             f"state (mass imbalance {summary['spinup_mass_imbalance']:.3g}) is in {run_dir}/steps.csv. "
-            f"Known issue: the recorded physical-time run is unstable about it; shorten fem.time.screw_periods "
-            f"only to inspect, not to hide it.")
+            + (f"In fem.time.mode steady the record is the spun-up state: lower fem.time.spinup_tolerance "
+               f"(= {params['spinupTol']}) below the record tolerance."
+               if int(params.get("steadyOnly", 0)) else
+               f"A recorded run that leaves it did not settle (fem.time.settle_max_steps = "
+               f"{params.get('nSettleMax')}, {summary.get('settle_steps', 0)} settling steps run); shorten "
+               f"fem.time.screw_periods only to inspect, not to hide it."))
     if not summary["spinup_converged"] or summary["nonconverged_steps"] > 0:
         raise FemError(
             f"{label} did not reach a converged steady state: spin-up mass imbalance "

@@ -340,6 +340,21 @@ def check_fem_plane_strain(cfg: Mapping) -> list[ConfigProblem]:
     return out
 
 
+def check_fem_time(cfg: Mapping) -> list[ConfigProblem]:
+    """fem.time.mode steady records the spun-up state, which the stage then checks against
+    fem.time.record_mass_tolerance: a spin-up allowed to stop at a larger mass imbalance would
+    pass its own test and fail the record's after the whole solve."""
+    t = cfg["fem"]["time"]
+    if t.get("mode") != "steady":
+        return []
+    spin, rec = float(t["spinup_tolerance"]), float(t["record_mass_tolerance"])
+    if spin > rec:
+        return [ConfigProblem("fem.time.spinup_tolerance", spin,
+                              f"must be <= fem.time.record_mass_tolerance = {rec} in fem.time.mode steady "
+                              "(the recorded state is the spun-up one)")]
+    return []
+
+
 def check_johanson(cfg: Mapping) -> list[ConfigProblem]:
     """Johanson rolling theory (workflow_scripts/johanson.py): phi_w = atan(fem.friction_roll) < delta_E,
     a feed known before any DEM for compaction.model = johanson, an ordered process-speed sweep."""
@@ -408,6 +423,7 @@ CHECKS: list[Callable[[Mapping], list[ConfigProblem]]] = [
     check_bridge_window,
     check_feed_and_fem,
     check_fem_plane_strain,
+    check_fem_time,
     check_johanson,
     check_materials,
 ]

@@ -7,16 +7,17 @@ compaction:
   model: fem
 fem:
   dimension: 2
-  # CI resolution and steady mode as in ci.yaml: the period-mean DEM feed (the physical-time run
-  # leaves the spun-up state, issue #9), 4.8k velocity DOFs. The DEM-fed spin-up convergence is
-  # still open (see ci.yaml).
+  # 21 x 24 (4.8k velocity DOFs; ci runs the 11 x 16 CI mesh) in steady mode: the period-mean DEM
+  # feed (a recorded physical-time run first settles for ~1000 steps, and the dilated feed zone
+  # absorbs most of the screw's pulsation; README status, issue #6).
   mesh: {inlet_ny: 21, n_axial: 24}
-  # spin-up tolerance 0.02 (base 1e-3), measured on this scene's DEM feed (gap 3.5 mm, 30 rpm): from step
-  # ~105 on the gap density is steady to 5e-4 (0.6375-0.6381) and mass in = out to 0.15 %, but one
-  # cell keeps oscillating (max|drho/dt| g / (omega R) 0.01-0.02, a local limit cycle, issue #9), so the
-  # base test never passes in 300 steps. With 0.02 the spin-up ends at step 64 (139 s): mass in = out
-  # to 0.5 %, gap density 0.640 against the balance's 0.644 (the issue's bounds: 1 %, 2 %).
-  time: {mode: steady, screw_periods: 1, spinup_max_steps: 300, spinup_tolerance: 0.02}
+  # spin-up tolerance 0.005 (base 1e-3), measured on this scene's DEM feed (gap 3.5 mm, 30 rpm): one
+  # cell keeps oscillating (max|drho/dt| g / (omega R) ~0.01 at 21 x 24, a local limit cycle), so the
+  # base test may not pass in 300 steps. With 0.005 (2026-12-13, loaded VM) the spin-up ends at step
+  # 225 (205 s, 19 Picard maps per step): mass in = out to 0.11 %, gap density 0.638 against the
+  # balance's 0.644. (0.02 stopped at 1.25 % imbalance, above fem.time.record_mass_tolerance, which
+  # steady mode now refuses in the config check.)
+  time: {mode: steady, screw_periods: 1, spinup_max_steps: 300, spinup_tolerance: 0.005}
   solver: {tolerance: 1.0e-4, max_iterations: 40}
 
 # ---- DEM (owner: DEM stage). The ci particles (r_P = 2.0 mm, E = 8e6 Pa; see ci.yaml for why the
