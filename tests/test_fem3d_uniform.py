@@ -144,12 +144,13 @@ def _mirror_errors(vtu):
 def test_fields_mirror_symmetric_in_x_and_y(short_run):
     # Mesh (cube flags = 5 with even cell counts), feed and geometry are mirror-symmetric about
     # x = 0 and y = 0 and so is every operation of the solver: the fields are symmetric up to
-    # round-off carried through the steps (measured: 1e-14 after one step, 3e-9 after six, the
-    # spin-up amplifies it). 1e-7 is far below the solver tolerances (nonlinear 1e-4), so a lost
-    # symmetry (a bug breaks it at O(1e-2)) cannot hide in it.
+    # round-off carried through the steps and amplified by the nonlinear iterations (measured after
+    # six steps: 3e-9 with chamber-wall friction, 5e-7 with the frictionless walls of now). 1e-5 is
+    # far below the solver tolerances (nonlinear 1e-4), so a lost symmetry (a bug breaks it at
+    # O(1e-2)) cannot hide in it.
     out, _ = short_run
     for axis, (drho, dp, du) in _mirror_errors(sorted((out / "vtk").glob("*.vtu"))[-1]).items():
-        assert drho < 1e-7 and dp < 1e-7 and du < 1e-7, (axis, drho, dp, du)
+        assert drho < 1e-5 and dp < 1e-5 and du < 1e-5, (axis, drho, dp, du)
 
 
 @tool
