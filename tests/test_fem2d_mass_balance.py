@@ -115,3 +115,21 @@ def test_forward_slip_at_the_gap_is_not_the_gross_slip_of_the_nip():
     ratio = np.clip((ang - 2.0) / 5.0 - 1.0, -1.0, 1.0)
     p = np.full_like(ang, 1e7)
     assert end_of_gross_slip(ang, 0.4 * p * ratio, p, 0.4, 0.95) == pytest.approx(11.75, abs=1e-12)
+
+
+def test_inlet_file_of_another_mesh_is_refused_by_name(tmp_path):
+    # the mass-balance check (fem_mass_balance rule) and the stage name the mesh knob instead of
+    # failing inside the flow-rate arithmetic (a 21-node file fed to an 11-node mesh did, 2026-12-13)
+    from workflow_scripts.fem_stage import FemError, run_fem
+    from workflow_scripts.inlet import fem_inlet_nodes, read_inlet_velocity, uniform_feed, write_inlet_velocity
+    from workflow_scripts.mass_balance import FeedRejected, check_feed
+    from workflow_scripts.validation import validate_config
+    fine, coarse = validate_config(cfg2d()), validate_config(cfg2d(inlet_ny=11))
+    nodes = fem_inlet_nodes(fine)
+    times, vz = uniform_feed(nodes, 2e-3)
+    path = write_inlet_velocity(tmp_path / "inlet_velocity.txt", nodes, times, vz, 1.25)
+    with pytest.raises(FeedRejected, match=r"21 inlet nodes .*fem\.mesh\.inlet_ny = 11"):
+        check_feed(coarse, *read_inlet_velocity(path))
+    with pytest.raises(FemError, match=r"fem\.mesh\.inlet_ny = 11"):
+        run_fem(coarse, path, tmp_path / "fem")
+    assert not (tmp_path / "fem" / "run").exists()   # refused before FreeFEM

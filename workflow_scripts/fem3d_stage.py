@@ -42,7 +42,7 @@ from workflow_scripts.fem_stage import (FemError, _get, _read_info, end_of_gross
                                         material_parameters, neutral_angle, roll_force_torque, solver_record,
                                         write_stage_tables, check_recorded_run)
 from workflow_scripts.freefem import FREEFEM_DIR, run_freefem, write_params_idp
-from workflow_scripts.inlet import fem_inlet_nodes, read_inlet_velocity
+from workflow_scripts.inlet import read_inlet_velocity, require_config_inlet_nodes
 from workflow_scripts.mass_balance import check_feed
 
 SCRIPT_3D = FREEFEM_DIR / "compaction3d" / "compaction3d.edp"
@@ -203,11 +203,10 @@ def run_fem3d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
         raise FemError(f"fem.dimension = {dim}: run_fem3d is the 3-D solver (use fem_stage.run_fem for 2)")
     out_dir = Path(out_dir)
     nodes, times, vz, period = read_inlet_velocity(inlet_file)
-    expected = fem_inlet_nodes(cfg, dimension=3)
-    if nodes.shape != expected.shape or not np.allclose(nodes, expected, atol=1e-9):
-        raise FemError(f"{inlet_file}: its {len(nodes)} inlet nodes are not this config's FEM inlet nodes "
-                       f"(fem.mesh.inlet_nx x inlet_ny = {len(expected)}, workflow_scripts.inlet): "
-                       f"regenerate the inlet file for this config")
+    try:
+        require_config_inlet_nodes(cfg, nodes, str(inlet_file), dimension=3)
+    except ValueError as exc:
+        raise FemError(str(exc)) from None
     balance = check_feed(cfg, nodes, times, vz, period, dimension=3)   # raises FeedRejected
     params = fem3d_parameters(cfg, inlet_file)
     params.update(material_parameters(cfg))

@@ -46,7 +46,7 @@ import pandas as pd
 
 from workflow_scripts.config import REPO_ROOT, load_config
 from workflow_scripts.freefem import FREEFEM_DIR, run_freefem, write_params_idp
-from workflow_scripts.inlet import read_inlet_velocity, screw_period
+from workflow_scripts.inlet import read_inlet_velocity, require_config_inlet_nodes, screw_period
 from workflow_scripts.mass_balance import check_feed
 from workflow_scripts.atomic import write_csv_atomic, write_json_atomic
 
@@ -371,6 +371,10 @@ def run_fem(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: str 
         raise FemError(f"fem.dimension = {dim}: must be 2 (plane strain) or 3")
     out_dir = Path(out_dir)
     nodes, times, vz, period = read_inlet_velocity(inlet_file)
+    try:
+        require_config_inlet_nodes(cfg, nodes, str(inlet_file), dimension=dim)
+    except ValueError as exc:
+        raise FemError(str(exc)) from None
     balance = check_feed(cfg, nodes, times, vz, period, dimension=dim)   # raises FeedRejected
     params = fem_parameters(cfg, inlet_file)
     params.update(material_parameters(cfg))

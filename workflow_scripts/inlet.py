@@ -195,6 +195,21 @@ def read_inlet_velocity(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.nd
 
 
 # ------------------------------------------------------------------------------------ stage entry
+def require_config_inlet_nodes(cfg: Mapping, nodes: np.ndarray, source: str, dimension: int | None = None) -> None:
+    """Raise ValueError unless ``nodes`` (read from ``source``) are this config's FEM inlet nodes.
+
+    An inlet file written for another mesh (fem.mesh.inlet_ny, and inlet_nx in 3-D) cannot be
+    interpolated onto this one; the message names the knobs instead of failing inside the arithmetic.
+    """
+    dim = int(cfg["fem"]["dimension"] if dimension is None else dimension)
+    expected = fem_inlet_nodes(cfg, dimension=dim)
+    if nodes.shape != expected.shape or not np.allclose(nodes, expected, atol=1e-9):
+        knobs = "fem.mesh.inlet_nx x inlet_ny" if dim == 3 else "fem.mesh.inlet_ny"
+        raise ValueError(f"{source}: its {len(nodes)} inlet nodes are not this config's FEM inlet nodes "
+                         f"({knobs} = {len(expected)}, workflow_scripts.inlet): regenerate the inlet "
+                         f"file for this config")
+
+
 def make_feed(cfg: Mapping) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, dict]:
     """Inlet velocity for the feeds that need no DEM (feed.source = uniform | analytic | file)."""
     source = cfg["feed"]["source"]
@@ -211,9 +226,7 @@ def make_feed(cfg: Mapping) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, 
         from workflow_scripts.validation import resolve_repo_path
 
         fnodes, times, vz, fperiod = read_inlet_velocity(resolve_repo_path(cfg["feed"]["file"]))
-        if fnodes.shape != nodes.shape or not np.allclose(fnodes, nodes, atol=1e-9):
-            raise ValueError(f"feed.file = {cfg['feed']['file']}: its nodes do not match the FEM inlet "
-                             f"nodes of this config ({len(fnodes)} vs {len(nodes)} nodes)")
+        require_config_inlet_nodes(cfg, fnodes, f"feed.file = {cfg['feed']['file']}")
         period = fperiod
     else:
         raise ValueError(f"feed.source = {source!r}: the feed stage handles uniform | analytic | file "

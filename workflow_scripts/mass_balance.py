@@ -23,7 +23,7 @@ from typing import Mapping
 
 import numpy as np
 
-from workflow_scripts.inlet import inlet_flow_rate, read_inlet_velocity
+from workflow_scripts.inlet import inlet_flow_rate, read_inlet_velocity, require_config_inlet_nodes
 
 
 class FeedRejected(ValueError):
@@ -83,6 +83,10 @@ def check_feed(cfg: Mapping, nodes: np.ndarray, times: np.ndarray, vz: np.ndarra
     and what to change.
     """
     dim = int(cfg["fem"]["dimension"] if dimension is None else dimension)
+    try:
+        require_config_inlet_nodes(cfg, nodes, "inlet velocity file", dimension=dim)
+    except ValueError as exc:
+        raise FeedRejected(str(exc)) from None
     rho_in = float(cfg["fem"]["inlet_relative_density"])
     rolls = cfg["geometry"]["rolls"]
     gap = float(rolls["gap"])
