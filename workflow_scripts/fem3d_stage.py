@@ -47,6 +47,12 @@ from workflow_scripts.mass_balance import check_feed
 
 SCRIPT_3D = FREEFEM_DIR / "compaction3d" / "compaction3d.edp"
 VELOCITY_ELEMENTS = ("P1", "P1b", "P2")
+# Volume quadrature per velocity element: the momentum integrands are P0 coefficients times products
+# of two velocity gradients, polynomials of degree 2 for P2 (qfV2, 4 points, exact) and 0 for P1;
+# P1b's bubble gradients make degree 6, which no FreeFEM tetrahedron rule integrates exactly, so it
+# keeps the default qfV5 (14 points). Measured (tapered test mesh, 8 spin-up steps): identical
+# iterates to all printed digits, matrix assembly 16.3 -> 13.2 s, right-hand side 3.5 -> 1.0 s.
+VOLUME_QUADRATURE = {"P1": "qfV1", "P1b": "qfV5", "P2": "qfV2"}
 
 
 # ------------------------------------------------------------------------------- parameters
@@ -84,11 +90,13 @@ def velocity_element(cfg: Mapping) -> str:
 
 
 def write_element_idp(path: Path, element: str) -> Path:
-    """The velocity element as a FreeFEM macro (needed at parse time, so not a params.idp value)."""
+    """The velocity element and its volume quadrature as FreeFEM macros (needed at parse time, so
+    not params.idp values)."""
     if element not in VELOCITY_ELEMENTS:
         raise ValueError(f"velocity element {element!r}: must be one of {VELOCITY_ELEMENTS}")
     tmp = path.with_suffix(".tmp")
-    tmp.write_text(f"// written by rollsim (workflow_scripts/fem3d_stage.py); do not edit\nmacro VelocityFE {element} //\n")
+    tmp.write_text("// written by rollsim (workflow_scripts/fem3d_stage.py); do not edit\n"
+                   f"macro VelocityFE {element} //\nmacro VelocityQuadrature {VOLUME_QUADRATURE[element]} //\n")
     os.replace(tmp, path)
     return path
 
