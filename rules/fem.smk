@@ -7,6 +7,7 @@
 #   {RESULTS}/fem/gap.csv             time, x, rho, p_top, p_bottom (2-D: one x = 0 row per time)
 #   {RESULTS}/fem/roll_profile.csv    time, roll, angle_deg (from the narrowest gap), pressure, shear [Pa]
 #   {RESULTS}/fem/mass_flux.csv       time, mass_in, mass_out [kg/s per m of width in 2-D]
+#   {RESULTS}/fem/*.parquet           the three tables above as Parquet (full precision)
 #   {RESULTS}/fem/vtk/                .vtu snapshots (relative density, p, q, velocity)
 # fem.dimension chooses the solver; 2 = plane strain (this stage), 3 = the 3-D solver (later).
 
@@ -43,6 +44,10 @@ rule fem_solve:
         gap=f"{FEM_DIR}/gap.csv",
         profile=f"{FEM_DIR}/roll_profile.csv",
         mass=f"{FEM_DIR}/mass_flux.csv",
+        # the same three tables as Parquet (full precision, typed; pandas.read_parquet)
+        gap_parquet=f"{FEM_DIR}/gap.parquet",
+        profile_parquet=f"{FEM_DIR}/roll_profile.parquet",
+        mass_parquet=f"{FEM_DIR}/mass_flux.parquet",
         vtk=directory(f"{FEM_DIR}/vtk"),
     params:
         fem=config["fem"],

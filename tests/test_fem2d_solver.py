@@ -152,6 +152,13 @@ def test_output_tables_and_snapshots(stage_run):
     assert prof["angle_deg"].max() == pytest.approx(summary["roll_entry_angle_deg"], rel=1e-9)
     mass = pd.read_csv(out / "mass_flux.csv")
     assert list(mass.columns) == ["time", "mass_in", "mass_out"] and len(mass) == summary["steps"]
+    # each table's Parquet twin holds the same rows at full precision: the CSV's 10 significant
+    # digits bound the difference by 5e-10 relative (1e-9 with the last-digit rounding)
+    for name, table in (("gap", gap), ("roll_profile", prof), ("mass_flux", mass)):
+        twin = pd.read_parquet(out / f"{name}.parquet")
+        assert list(twin.columns) == list(table.columns) and len(twin) == len(table), name
+        num = table.select_dtypes("number").columns
+        assert np.allclose(twin[num], table[num], rtol=1e-9, atol=0), name
     vtus = sorted((out / "vtk").glob("*.vtu"))
     assert len(vtus) == summary["steps"]
     m = meshio.read(vtus[-1])

@@ -43,6 +43,17 @@ def write_csv_atomic(df, path: str | Path, float_format: str | None = "%.10g") -
     return path
 
 
+def write_parquet_atomic(df, path: str | Path) -> Path:
+    """A pandas DataFrame as Parquet (pyarrow) without the index: the typed, compressed twin of a
+    CSV table, read by ``pandas.read_parquet`` with full float precision."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = _tmp(path)
+    df.to_parquet(tmp, index=False, engine="pyarrow")
+    os.replace(tmp, path)
+    return path
+
+
 def write_npz_atomic(path: str | Path, metadata: Mapping | None = None, **arrays: np.ndarray) -> Path:
     """Compressed NPZ; ``metadata`` is stored as a JSON string under the key ``metadata``."""
     path = Path(path)

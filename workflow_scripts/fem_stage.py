@@ -48,7 +48,7 @@ from workflow_scripts.config import REPO_ROOT, load_config
 from workflow_scripts.freefem import FREEFEM_DIR, run_freefem, write_params_idp
 from workflow_scripts.inlet import read_inlet_velocity, require_config_inlet_nodes, screw_period
 from workflow_scripts.mass_balance import check_feed
-from workflow_scripts.atomic import write_csv_atomic, write_json_atomic
+from workflow_scripts.atomic import write_csv_atomic, write_json_atomic, write_parquet_atomic
 
 SCRIPT_2D = FREEFEM_DIR / "plane_strain" / "compaction2d.edp"
 OUTPUT_TABLES = ("gap.csv", "roll_profile.csv", "mass_flux.csv", "summary.json")
@@ -250,11 +250,12 @@ def solver_record(info: Mapping, rec: pd.DataFrame, spin: pd.DataFrame, wall_sec
 
 def write_stage_tables(out_dir: Path, gap: pd.DataFrame, profile: pd.DataFrame, mass: pd.DataFrame,
                        summary: Mapping) -> None:
-    """The stage's output tables (atomic writes): gap.csv, roll_profile.csv, mass_flux.csv, summary.json."""
+    """The stage's output tables (atomic writes): gap, roll_profile and mass_flux as CSV (10
+    significant digits) and Parquet (full precision, typed), and summary.json."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    write_csv_atomic(gap, out_dir / "gap.csv")
-    write_csv_atomic(profile, out_dir / "roll_profile.csv")
-    write_csv_atomic(mass, out_dir / "mass_flux.csv")
+    for name, table in (("gap", gap), ("roll_profile", profile), ("mass_flux", mass)):
+        write_csv_atomic(table, out_dir / f"{name}.csv")
+        write_parquet_atomic(table, out_dir / f"{name}.parquet")
     write_json_atomic(out_dir / "summary.json", summary, allow_nan=True)
 
 
