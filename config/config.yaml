@@ -239,10 +239,27 @@ fem:
     # from rho_in everywhere the spin-up passes through a starved nip first and takes longer.
     prefill_nip: true
     record_mass_tolerance: 0.01   # -, largest |mass_in - mass_out| / mass_in: per recorded step (steady feed) or over the recorded run (periodic feed)
+    # 3-D: the first spin-up step is spinup_step / 8, at most this [s] (the 2-D spin-up starts at
+    # spinup_step / 8). A long first step overfills the prefilled nip: ci DEM feed with spinup_step 8 s
+    # (first step 1 s) reached rho = 1 in a gap cell at step 13; with 0.25 s it converges in 61 steps.
+    spinup_first_step: 0.25
+    # 3-D: spin-up steps whose mass imbalance is above this use fem.solver.spinup_far_tolerance
+    spinup_far_imbalance: 0.01
   solver:
     tolerance: 1.0e-6       # relative residual of the nonlinear solve
     max_iterations: 60
     spinup_tolerance: 1.0e-4  # -, nonlinear tolerance during the spin-up (1e-3 left Picard noise above the spin-up density-rate test at 21 x 32)
+    # 3-D: nonlinear tolerance of the spin-up steps far from the steady state (fem.time.spinup_far_imbalance);
+    # measured on the ci DEM feed: 473 instead of 630 linear solves, the same steady state (gap density
+    # to 3e-5, gap pressure to 3e-4)
+    spinup_far_tolerance: 1.0e-3
+    # 3-D: a Picard map after the first of a step reuses the last factorised matrix,
+    # u + A0^-1 (b(u) - A(u) u), while each map reduces the residual by at least this factor, else it
+    # refactorises (0: every map assembles and factorises, the 2-D scheme). The residual is a linear
+    # form (~0.07 s on the 5 x 7 mesh) against ~0.2 s for assembling and factorising A. Measured (ci DEM
+    # feed, 5 x 7 x 10 mesh, loaded 2-core VM): 0.5 -> 269 factorised + 163 frozen maps, 91 s; 0.9 ->
+    # 132 + 326, 78 s; 0 -> 412 factorised, 112 s; the same steady state (gap density to 1.5e-4).
+    frozen_matrix_contraction: 0.9
     anderson_depth: 5       # Anderson-mixing history of the Picard iteration (2-D)
     anderson_damping: 1.0   # -, mixing parameter beta in (0, 1]
     rate_regularization: 1.0e-3  # 1/s, strain rate below which the plastic powder is treated as viscous (eta <= B'X / (3 this))

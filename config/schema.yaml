@@ -272,6 +272,8 @@ properties:
           settle_max_steps: {type: integer, minimum: 0, maximum: 1000000, default: 2000, description: "2-D, mode periodic: physical-time steps (fem.time.step) after the spin-up until the steady state holds with the recorded scheme (0: skip)"}
           spinup_tolerance: {type: number, exclusiveMinimum: 0, maximum: 0.5, default: 1.0e-3, description: "-, relative mass imbalance that ends the spin-up"}
           prefill_nip: {type: boolean, default: true, description: "start the spin-up with the nip filled to the mass-balance density profile"}
+          spinup_first_step: {type: number, exclusiveMinimum: 0, maximum: 100, default: 0.25, description: "s, 3-D: largest first spin-up pseudo-time step (the first step is spinup_step / 8, at most this)"}
+          spinup_far_imbalance: {type: number, exclusiveMinimum: 0, maximum: 10, default: 0.01, description: "-, 3-D: mass imbalance above which the spin-up uses fem.solver.spinup_far_tolerance"}
       solver:
         type: object
         additionalProperties: false
@@ -279,6 +281,8 @@ properties:
           tolerance: {type: number, exclusiveMinimum: 0, maximum: 0.1}
           max_iterations: {type: integer, minimum: 1, maximum: 10000}
           spinup_tolerance: {type: number, exclusiveMinimum: 0, maximum: 0.1, default: 1.0e-3, description: "-, nonlinear tolerance during the spin-up"}
+          spinup_far_tolerance: {type: number, exclusiveMinimum: 0, maximum: 0.1, default: 1.0e-3, description: "-, 3-D: nonlinear tolerance of spin-up steps whose mass imbalance is above fem.time.spinup_far_imbalance"}
+          frozen_matrix_contraction: {type: number, minimum: 0, maximum: 1, default: 0.9, description: "-, 3-D: a Picard map reuses the last factorised matrix while each map reduces the residual by at least this factor (0: refactorise every map)"}
           anderson_depth: {type: integer, minimum: 1, maximum: 50, default: 5, description: "Anderson-mixing history length"}
           anderson_damping: {type: number, exclusiveMinimum: 0, maximum: 1, default: 1.0, description: "-, Anderson mixing parameter"}
           rate_regularization: {type: number, exclusiveMinimum: 0, maximum: 10, default: 1.0e-3, description: "1/s, rigid-zone strain-rate regularisation"}

@@ -78,6 +78,13 @@ def fem3d_parameters(cfg: Mapping, inlet_file: str | Path) -> dict:
     # config/config.yaml has the measurements behind it)
     p["muWall"] = float(cfg["fem"]["friction_cheek"])
     p["muChamber"] = float(_get(cfg["fem"], "friction_chamber", 0.0))
+    # 3-D solver cost knobs (config/config.yaml has the measurements): the frozen-matrix Picard map,
+    # the first spin-up step and the looser Picard tolerance far from the steady state
+    solver, tcfg = cfg["fem"]["solver"], cfg["fem"]["time"]
+    p["frozenContraction"] = float(_get(solver, "frozen_matrix_contraction", 0.9))
+    p["spinupFarNlTol"] = float(_get(solver, "spinup_far_tolerance", 1.0e-3))
+    p["spinupFarImbalance"] = float(_get(tcfg, "spinup_far_imbalance", 0.01))
+    p["spinupFirstStep"] = float(_get(tcfg, "spinup_first_step", 0.25))
     return p
 
 
