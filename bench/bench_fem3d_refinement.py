@@ -1,13 +1,16 @@
 """Mesh-refinement study and cost benchmark of the 3-D FEM (DESIGN §9, issue #6) on the uniform feed.
 
-    python bench/bench_fem3d_refinement.py [--levels 3] [--element P1b] [--out results/bench/fem3d_refinement.csv]
+    python bench/bench_fem3d_refinement.py [--levels 3] [--ratio 1.5] [--element P1b] [--out results/bench/fem3d_refinement.csv]
 
-Three meshes of the scene uniform-feed-3d, each halving the cell size in every direction
-((inlet_nx - 1), (inlet_ny - 1) and fem.mesh.n_axial doubled), run serially (one FreeFEM at a
-time). Per level: DOFs, tetrahedra, spin-up steps, nonlinear iterations per step, seconds per linear
+Three meshes of the scene uniform-feed-3d, each dividing the cell size in every direction by
+--ratio ((inlet_nx - 1), (inlet_ny - 1) and fem.mesh.n_axial multiplied by it and rounded to the
+nearest integer; the ratio actually used per direction is recorded), run serially (one FreeFEM at a
+time). With --ratio 1.5 from the scene's 5 x 7 x 8: 5 x 7 x 8, 7 x 10 x 12, 10 x 15 x 18 (inlet_ny - 1
+= 13.5 rounded to 14; even cell counts keep the mesh mirror-symmetric, odd ones do not, which the
+uniform feed's steady state does not need). Per level: DOFs, tetrahedra, spin-up steps, nonlinear iterations per step, seconds per linear
 solve, wall time, gap density against the 3-D mass balance, mass imbalance, peak pressure and
 whether the spin-up converged; with three converged levels the observed order
-p = log2(|f1 - f2| / |f2 - f3|) and the Richardson limit. A level that did not converge is recorded
+p = log(|f1 - f2| / |f2 - f3|) / log(ratio) and the Richardson limit. A level that did not converge is recorded
 as such (its numbers are no solution; the order is then not reported).
 ``--straight`` runs the chamber without the side-wall taper (the case that converges today).
 CI runs only the coarsest level, in tests/test_fem3d_uniform.py. Cost grows fast: the P2 level 1
@@ -45,10 +48,14 @@ def partial_counts(work: Path) -> dict:
     return out
 
 
+def level_sizes(level: int, args) -> tuple[int, int, int]:
+    """inlet_nx, inlet_ny, n_axial of a level: the coarsest cell counts times ratio^level, rounded."""
+    f = args.ratio ** level
+    return (round((args.inlet_nx - 1) * f) + 1, round((args.inlet_ny - 1) * f) + 1, round(args.n_axial * f))
+
+
 def run_level(level: int, args) -> dict:
-    nx = (args.inlet_nx - 1) * 2 ** level + 1
-    ny = (args.inlet_ny - 1) * 2 ** level + 1
-    na = args.n_axial * 2 ** level
+    nx, ny, na = level_sizes(level, args)
     straight = ({"geometry": {"rolls": {"width": 0.06}}, "feed": {"uniform_velocity": 2e-3}}
                 if args.straight else {})
     cfg = validate_config(load_config(args.scene, *args.overlay, straight, {
@@ -71,8 +78,12 @@ def run_level(level: int, args) -> dict:
         return row
     row.update({k: s[k] for k in ("velocity_dofs", "density_dofs", "tetrahedra", "spinup_steps", "spinup_converged",
                                   "nonconverged_steps", "gap_density", "gap_density_mass_balance",
-                                  "mass_relative_difference", "peak_pressure_Pa", "roll_force_N",
+                                  "mass_relative_difference", "gap_pressure_Pa", "peak_pressure_Pa", "roll_force_N",
                                   "linear_solves", "seconds_per_linear_solve")})
+    info = (work / "fem" / "run" / "info.txt")
+    if info.exists():   # frozen-matrix Picard maps (back substitutions), not in linear_solves
+        m = re.search(r"^frozen_maps (\d+)", info.read_text(), re.M)
+        row["frozen_maps"] = int(m.group(1)) if m else 0
     row["mean_spinup_iterations"] = sum(s["spinup_iterations_per_step"]) / max(s["spinup_steps"], 1)
     row["wall_seconds"] = time.perf_counter() - t0
     return row
@@ -84,6 +95,7 @@ def main(argv=None) -> int:
     ap.add_argument("--overlay", action="append", default=[], help="extra YAML overlays")
     ap.add_argument("--levels", type=int, default=3)
     ap.add_argument("--first-level", type=int, default=0)
+    ap.add_argument("--ratio", type=float, default=2.0, help="refinement ratio between levels (cell counts rounded)")
     ap.add_argument("--inlet-nx", type=int, default=5, help="coarsest inlet_nx (odd)")
     ap.add_argument("--inlet-ny", type=int, default=7, help="coarsest inlet_ny (odd)")
     ap.add_argument("--n-axial", type=int, default=8, help="coarsest roll-arc layers")
@@ -104,8 +116,10 @@ def main(argv=None) -> int:
     table.to_csv(args.out, index=False)
     ok = "spinup_converged" in table and len(rows) >= 3 and bool(table["spinup_converged"].fillna(False).all())
     if ok:
-        for key in ("peak_pressure_Pa", "gap_density"):
-            p, lim = observed_order(*table[key].iloc[-3:])
+        # the cell-size ratio of the axial direction (rounding makes the others differ slightly)
+        r = float(table["n_axial"].iloc[-1] / table["n_axial"].iloc[-2])
+        for key in ("gap_pressure_Pa", "peak_pressure_Pa", "gap_density", "roll_force_N"):
+            p, lim = observed_order(*table[key].iloc[-3:], ratio=r)
             print(f"{key}: observed order {p:.2f}, Richardson limit {lim:.6g}")
     else:
         print("observed order not reported: not every level reached a converged steady state")
