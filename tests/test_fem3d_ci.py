@@ -66,6 +66,9 @@ def test_spinup_converges_on_the_dem_feed(ci3d):
     _, s = ci3d
     assert s["dimension"] == 3 and s["velocity_dofs"] == 6651
     assert s["spinup_converged"] and s["nonconverged_steps"] == 0
+    # the frozen-matrix Picard maps ran (fem.solver.frozen_matrix_contraction), each step started
+    # with a factorised map: linear solves >= 2 per step (momentum + density)
+    assert s["frozen_matrix_maps"] > 0 and s["linear_solves"] >= 2 * s["spinup_steps"]
 
 
 def test_mass_in_equals_mass_out(ci3d):

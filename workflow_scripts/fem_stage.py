@@ -239,6 +239,8 @@ def solver_record(info: Mapping, rec: pd.DataFrame, spin: pd.DataFrame, wall_sec
         "max_yield_residual": float(rec["yield_residual"].max()),
         "linear_solves": int(info["linear_solves"]),
         "seconds_per_linear_solve": float(info["linear_solve_seconds"]) / max(int(info["linear_solves"]), 1),
+        # 3-D: Picard maps that reused the factorised matrix (a back substitution, not in linear_solves)
+        "frozen_matrix_maps": int(info.get("frozen_maps", 0)),
         "wall_seconds": wall_seconds,
         "roll_entry_angle_deg": float(info["roll_entry_angle_deg"]),
         "material_out_of_range_evaluations": int(info.get("dpc_clamp_count", 0)),
