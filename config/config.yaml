@@ -230,15 +230,31 @@ fem:
     # in physical time with the periodic inlet (its stability is an open problem, issue #9).
     mode: periodic
     spinup_max_steps: 200   # spin-up steps before the run is declared not steady
-    # 2-D, mode periodic (issue #9): after the local pseudo-time spin-up, steps of fem.time.step with the
-    # period-mean feed until the spin-up criteria hold with the recorded scheme; the local spin-up alone
-    # left the dilated feed zone 3 % too full and the recorded run drifted. 0 skips it.
+    # 2-D, mode periodic, one-phase feed (issue #9): after the local pseudo-time spin-up, steps of
+    # fem.time.step with the period-mean feed until the spin-up criteria hold with the recorded scheme;
+    # the local spin-up alone left the dilated feed zone 3 % too full and the recorded run drifted.
+    # 0 skips it. A feed with more than one distinct phase skips it and runs transient periods instead.
     settle_max_steps: 2000
+    # mode periodic, feed with more than one distinct phase (issue #6 "time loop"; both dimensions):
+    # after the spin-up, whole screw periods with the periodic inlet ("transient" in steps.csv) until
+    # the gap density and the gap pressure repeat, max_k |f_c(t_k) - f_c-1(t_k)| / mean |f_c| <
+    # periodic_tolerance at the period's steps t_k, and the period's mass in = mass out within
+    # record_mass_tolerance; then fem.time.screw_periods are recorded. Not periodic after
+    # max_transient_periods: the stage refuses the run. fem.time.step must divide T_S.
+    # DECISION 5e-3: the pressure moves ~3 x as much as the density (p_b is steep), so this holds the
+    # density to ~0.15 %. Measured (11 x 16 mesh): analytic lobe x +-40 % flow pulsation, dt 0.05 s:
+    # 13 periods to 5e-3 (~17 to 1e-3; the changes fall by ~0.66 per period down to 3e-6, no floor);
+    # ci DEM feed, dt 0.0125 s: 4 periods, then a floor of 2e-3 (density) / 4e-3 (pressure) set by one
+    # phase per period whose Picard iteration stalls at residual 2-7e-4 (fem.solver.tolerance 1e-4).
+    # The same feed at dt 0.025 s was not periodic in 30 periods (changes 4 % / 40 %, a fifth of the
+    # steps above the Picard tolerance): a DEM feed needs the finer step.
+    max_transient_periods: 30
+    periodic_tolerance: 5.0e-3  # -, cycle-to-cycle change of the gap density and pressure series
     spinup_tolerance: 1.0e-3  # -, spin-up ends when |mass_in - mass_out| / mass_in and max|drho/dt| g / (omega R) are below this
     # DECISION: start from the mass-balance nip (rho h = rho_gap g / 2, rho_gap from the a-priori balance);
     # from rho_in everywhere the spin-up passes through a starved nip first and takes longer.
     prefill_nip: true
-    record_mass_tolerance: 0.01   # -, largest |mass_in - mass_out| / mass_in: per recorded step (steady feed) or over the recorded run (periodic feed)
+    record_mass_tolerance: 0.01   # -, largest |mass_in - mass_out| / mass_in: per recorded step (steady feed) or per screw period (periodic feed)
     # 3-D: the first spin-up step is spinup_step / 8, at most this [s] (the 2-D spin-up starts at
     # spinup_step / 8). A long first step overfills the prefilled nip: ci DEM feed with spinup_step 8 s
     # (first step 1 s) reached rho = 1 in a gap cell at step 13; with 0.25 s it converges in 61 steps.

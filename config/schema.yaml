@@ -266,10 +266,12 @@ properties:
           screw_periods: {$ref: "#/$defs/positive"}
           spinup_step: {type: number, exclusiveMinimum: 0, maximum: 100, default: 2.0, description: "s, largest spin-up pseudo-time step"}
           spinup_cfl: {type: number, minimum: 0, maximum: 1000, default: 0.5, description: "-, spin-up local pseudo-time step = this x cell size / max(|u|, plug speed) (transport CFL number); 0 = uniform spinup_step"}
-          record_mass_tolerance: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.01, description: "-, largest relative mass imbalance of a recorded step of a one-phase (steady) feed"}
+          record_mass_tolerance: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.01, description: "-, largest relative mass imbalance of a recorded step of a one-phase (steady) feed, or of a screw period (transient and recorded) of a periodic feed"}
           mode: {enum: [steady, periodic], default: periodic, description: "steady = spin-up steady state under the period-mean feed is the result; periodic = also the recorded physical-time run"}
           spinup_max_steps: {type: integer, minimum: 1, maximum: 100000, default: 200, description: "spin-up steps before the run counts as not steady"}
-          settle_max_steps: {type: integer, minimum: 0, maximum: 1000000, default: 2000, description: "2-D, mode periodic: physical-time steps (fem.time.step) after the spin-up until the steady state holds with the recorded scheme (0: skip)"}
+          settle_max_steps: {type: integer, minimum: 0, maximum: 1000000, default: 2000, description: "2-D, mode periodic, one-phase feed: physical-time steps (fem.time.step) after the spin-up until the steady state holds with the recorded scheme (0: skip)"}
+          max_transient_periods: {type: integer, minimum: 2, maximum: 10000, default: 30, description: "mode periodic, feed with more than one distinct phase: screw periods run with the periodic inlet after the spin-up, at most, until the gap series is periodic (then the record starts; not periodic: the stage refuses)"}
+          periodic_tolerance: {type: number, exclusiveMinimum: 0, maximum: 1, default: 5.0e-3, description: "-, periodic once max over a period of |f_c(t_k) - f_c-1(t_k)| / mean |f_c| is below this for f = gap density and gap pressure (and the period's mass in = mass out within record_mass_tolerance)"}
           spinup_tolerance: {type: number, exclusiveMinimum: 0, maximum: 0.5, default: 1.0e-3, description: "-, relative mass imbalance that ends the spin-up"}
           prefill_nip: {type: boolean, default: true, description: "start the spin-up with the nip filled to the mass-balance density profile"}
           spinup_first_step: {type: number, exclusiveMinimum: 0, maximum: 100, default: 0.25, description: "s, 3-D: largest first spin-up pseudo-time step (the first step is spinup_step / 8, at most this)"}

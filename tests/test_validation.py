@@ -87,3 +87,13 @@ def test_steady_mode_spinup_looser_than_the_record_tolerance_is_refused():
     with pytest.raises(ConfigError, match=r"fem\.time\.spinup_tolerance.*record_mass_tolerance"):
         validate_config(load_config("uniform-feed", {"fem": {"time": {"spinup_tolerance": 0.02}}}))
     validate_config(load_config("uniform-feed", {"fem": {"time": {"spinup_tolerance": 0.02, "mode": "periodic"}}}))
+
+
+def test_periodic_dem_feed_needs_a_step_dividing_the_screw_period():
+    # the transient periods are compared at equal phases (fem_stage.transient_parameters); for a
+    # DEM feed the config check must say so before the DEM runs (ci: T_S = 60 / 48 rpm = 1.25 s)
+    with pytest.raises(ConfigError, match=r"fem\.time\.step = 0\.03: must divide the screw period T_S = 1\.25 s"):
+        validate_config(load_config("ci", {"fem": {"time": {"mode": "periodic", "step": 0.03}}}))
+    validate_config(load_config("ci", {"fem": {"time": {"mode": "periodic", "step": 0.0125}}}))
+    # a uniform feed has one phase: no transient periods, any step
+    validate_config(load_config("uniform-feed", {"fem": {"time": {"mode": "periodic", "step": 0.03}}}))

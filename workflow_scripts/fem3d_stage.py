@@ -40,7 +40,8 @@ import pandas as pd
 
 from workflow_scripts.fem_stage import (FemError, _get, _read_info, end_of_gross_slip, fem_parameters,
                                         material_parameters, neutral_angle, roll_force_torque, solver_record,
-                                        write_stage_tables, check_recorded_run)
+                                        write_stage_tables, check_recorded_run, recorded_periods,
+                                        transient_parameters)
 from workflow_scripts.freefem import FREEFEM_DIR, run_freefem, write_params_idp
 from workflow_scripts.inlet import read_inlet_velocity, require_config_inlet_nodes
 from workflow_scripts.mass_balance import check_feed
@@ -200,6 +201,7 @@ def convert_outputs(run_dir: Path, out_dir: Path, params: Mapping, balance: Mapp
         "max_step_mass_relative_difference": float(step_imbalance.max()),
         "gap_density_drift": float(rec_gap.max() - rec_gap.min()),
         "tetrahedra": int(info["tetrahedra"]),
+        **recorded_periods(rec, params.get("stepsPerPeriod", 1) if int(params.get("nTransientMax", 0)) > 0 else 1),
         **solver_record(info, rec, spin, wall_seconds, balance),
     }
     write_stage_tables(out_dir, gap, profile, mass, summary)
@@ -224,6 +226,7 @@ def run_fem3d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
         raise FemError(str(exc)) from None
     balance = check_feed(cfg, nodes, times, vz, period, dimension=3)   # raises FeedRejected
     params = fem3d_parameters(cfg, inlet_file)
+    params.update(transient_parameters(cfg, vz, period))
     params.update(material_parameters(cfg))
     element = velocity_element(cfg)
     if _get(cfg["fem"]["time"], "prefill_nip", True):

@@ -20,7 +20,10 @@ vanishes at a steady state (so the steady state does not depend on dt). Coulomb 
 penalty contact reaction. Anderson-accelerated Picard per step, implicit conservative upwind
 density transport, spin-up in pseudo-time with local steps (half a cell transit each,
 fem.time.spinup_cfl: at CFL 1 the high-density nip kept oscillating, issue #9) to the steady state
-of the period-mean feed, then the recorded run in physical time (fem.time.mode periodic).
+of the period-mean feed, then the recorded run in physical time (fem.time.mode periodic). A feed
+with more than one distinct phase first runs transient screw periods with the periodic inlet until
+the gap density and pressure repeat from period to period (fem.time.periodic_tolerance, at most
+fem.time.max_transient_periods; transient_parameters); a one-phase feed settles under the mean feed.
 Physical-time behaviour (issue #9, measured on the uniform feed): near the rolls' capacity
 (rho_gap 0.76) the recorded run stays at the spun-up steady state; for under-fed rolls (rho_gap 0.57,
 the feed zone dilated below the inlet density) it drifts away, faster with a smaller time step, i.e.
@@ -113,6 +116,11 @@ def fem_parameters(cfg: Mapping, inlet_file: str | Path) -> dict:
         "nSpinupMax": int(_get(tcfg, "spinup_max_steps", 200)),
         # steady mode records the spun-up state itself; only a recorded run settles first (issue #9)
         "nSettleMax": 0 if mode == "steady" else int(_get(tcfg, "settle_max_steps", 2000)),
+        # transient periods (periodic feed, mode periodic): set by transient_parameters from the feed
+        "nTransientMax": 0,
+        "stepsPerPeriod": 1,
+        "periodicTol": float(_get(tcfg, "periodic_tolerance", 5.0e-3)),
+        "recordMassTol": float(_get(tcfg, "record_mass_tolerance", 0.01)),
         "spinupTol": float(_get(tcfg, "spinup_tolerance", 1.0e-3)),
         "nlTol": float(solver["tolerance"]),
         "spinupNlTol": float(_get(solver, "spinup_tolerance", 1.0e-4)),
@@ -128,6 +136,40 @@ def fem_parameters(cfg: Mapping, inlet_file: str | Path) -> dict:
         "nlVerbose": 0,
         "inletFile": str(Path(inlet_file).resolve()),
     }
+
+
+def steady_feed(vz: np.ndarray) -> bool:
+    """One phase, or all phases equal: the inflow does not change in time."""
+    vz = np.atleast_2d(np.asarray(vz, float))
+    return bool(np.all(vz == vz[0]))
+
+
+def transient_parameters(cfg: Mapping, vz: np.ndarray, period: float) -> dict:
+    """The time-loop parameters that depend on the feed (both dimensions; issue #6 "time loop").
+
+    fem.time.mode periodic with a feed of more than one distinct phase: after the spin-up, whole
+    screw periods with the periodic inlet until the gap density and pressure repeat from period to
+    period (fem.time.periodic_tolerance) and the period's mass in = mass out
+    (fem.time.record_mass_tolerance), at most fem.time.max_transient_periods, then the record;
+    the settling under the period-mean feed is skipped (DECISION, freefem/plane_strain/compaction2d.edp
+    §1c). A steady feed (or mode steady) keeps the settling (2-D) and runs no transient periods.
+    Refuses (ValueError) a time step that does not divide the screw period, or an inlet file whose
+    period is not the screw period: the periods are compared at equal phases.
+    """
+    tcfg = cfg["fem"]["time"]
+    if _get(tcfg, "mode", "periodic") != "periodic" or steady_feed(vz):
+        return {"nTransientMax": 0, "stepsPerPeriod": 1}
+    t_s = screw_period(cfg)
+    step = float(tcfg["step"])
+    n = int(round(t_s / step))
+    if n < 2 or abs(n * step - t_s) > 1e-9 * t_s:
+        raise ValueError(f"fem.time.step = {step} s: must divide the screw period T_S = {t_s:g} s into whole "
+                         f"steps (>= 2) for a periodic feed (the transient periods are compared at equal phases)")
+    if abs(float(period) - t_s) > 1e-9 * t_s:
+        raise ValueError(f"the inlet file's period {period:g} s is not the screw period T_S = {t_s:g} s "
+                         f"(operation.screw_rpm): regenerate the inlet file for this config")
+    return {"nTransientMax": int(_get(tcfg, "max_transient_periods", 30)), "stepsPerPeriod": n,
+            "nSettleMax": 0}
 
 
 def material_parameters(cfg: Mapping) -> dict:
@@ -231,6 +273,15 @@ def solver_record(info: Mapping, rec: pd.DataFrame, spin: pd.DataFrame, wall_sec
         "spinup_mass_imbalance": float(info["spinup_imbalance"]),
         "settle_steps": int(info.get("settle_steps", 0)),   # 2-D recorded runs: physical-time settling
         "settle_time_s": float(info.get("settle_time", 0.0)),
+        # transient periods (periodic feed, mode periodic): screw periods run before the record, whether
+        # the gap series became periodic, and the last period's cycle-to-cycle changes and mass imbalance
+        "transient_periods": int(info.get("transient_periods", 0)),
+        "transient_steps": int(info.get("transient_steps", 0)),
+        "periodic_converged": bool(info.get("periodic_converged", 0)),
+        "periodic_density_change": float(info.get("periodic_density_change", -1.0)),
+        "periodic_pressure_change": float(info.get("periodic_pressure_change", -1.0)),
+        "transient_mass_imbalance": float(info.get("transient_mass_imbalance", -1.0)),
+        "transient_nonconverged_steps": int(info.get("transient_nonconverged_steps", 0)),
         "steps": int(len(rec)),
         "nonlinear_iterations_per_step": [int(i) for i in rec["iterations"]],
         "spinup_iterations_per_step": [int(i) for i in spin["iterations"]],
@@ -248,6 +299,22 @@ def solver_record(info: Mapping, rec: pd.DataFrame, spin: pd.DataFrame, wall_sec
         "spinup_density_rate_per_s": float(info.get("spinup_density_rate", float("nan"))),
         "mass_balance": dict(balance),
     }
+
+
+def recorded_periods(rec: pd.DataFrame, steps_per_period: int) -> dict:
+    """Per whole recorded screw period (``steps_per_period`` steps, uniform dt): the relative mass
+    imbalance |sum (in - out)| / sum in and the mean gap density; empty lists if no whole period
+    was recorded (a one-phase feed, mode steady, or fewer steps than a period)."""
+    n = int(steps_per_period)
+    m_in, m_out = rec["mass_in"].to_numpy(float), rec["mass_out"].to_numpy(float)
+    rho = rec["gap_density"].to_numpy(float)
+    imb, dens = [], []
+    if n >= 2:
+        for c in range(len(rec) // n):
+            sl = slice(c * n, (c + 1) * n)
+            imb.append(float(abs(m_in[sl].sum() - m_out[sl].sum()) / m_in[sl].sum()))
+            dens.append(float(rho[sl].mean()))
+    return {"period_mass_relative_difference": imb, "period_gap_density": dens}
 
 
 def write_stage_tables(out_dir: Path, gap: pd.DataFrame, profile: pd.DataFrame, mass: pd.DataFrame,
@@ -317,6 +384,7 @@ def convert_outputs(run_dir: Path, out_dir: Path, params: Mapping, balance: Mapp
         "max_step_mass_relative_difference": float(step_imbalance.max()),
         "gap_density_drift": float(gap["rho"].max() - gap["rho"].min()),
         "triangles": int(info["triangles"]),
+        **recorded_periods(rec, params.get("stepsPerPeriod", 1) if int(params.get("nTransientMax", 0)) > 0 else 1),
         **solver_record(info, rec, spin, wall_seconds, balance),
     }
     write_stage_tables(out_dir, gap, profile, mass, summary)
@@ -327,22 +395,44 @@ def check_recorded_run(cfg: Mapping, summary: Mapping, params: Mapping, vz: np.n
                        label: str = "FEM") -> None:
     """Refuse (FemError) a run that did not reach, or did not keep, a converged steady state.
 
-    Any feed: over the recorded run (whole screw periods for a periodic feed) the domain mass must
-    not drift, i.e. mean mass in = mean mass out; a one-phase feed must hold it every step. In
-    fem.time.mode steady the record is the spun-up state itself, so its imbalance is the spin-up's.
+    Any feed: over the recorded run the domain mass must not drift, i.e. mass in = mass out; a
+    one-phase feed must hold it every step, a periodic feed over every recorded screw period (the
+    run mean if not even one whole period was recorded), and a periodic feed in mode periodic must
+    have become periodic in its transient periods. In fem.time.mode steady the record is the
+    spun-up state itself, so its imbalance is the spin-up's.
     """
-    steady_feed = bool(np.all(np.asarray(vz) == np.asarray(vz)[0]))   # one phase, or all phases equal
+    steady = steady_feed(vz)
     record_tol = float(_get(cfg["fem"]["time"], "record_mass_tolerance", 0.01))
-    imbalance = summary["max_step_mass_relative_difference"] if steady_feed else summary["mass_relative_difference"]
+    periods = summary.get("period_mass_relative_difference") or []
+    if steady:
+        imbalance, what = summary["max_step_mass_relative_difference"], "largest per-step"
+    elif periods:   # issue #6: mass in = mass out per screw period once periodic
+        imbalance, what = max(periods), "largest per-screw-period"
+    else:
+        imbalance, what = summary["mass_relative_difference"], "run-mean"
+    transient = int(params.get("nTransientMax", 0)) > 0
+    if transient and summary["spinup_converged"] and not summary.get("periodic_converged", False):
+        raise FemError(
+            f"{label} periodic run did not become periodic in {summary.get('transient_periods', 0)} transient "
+            f"screw periods (fem.time.max_transient_periods = {params['nTransientMax']}): last cycle-to-cycle "
+            f"change of the gap density {summary.get('periodic_density_change', -1):.3g}, of the gap pressure "
+            f"{summary.get('periodic_pressure_change', -1):.3g} (fem.time.periodic_tolerance = "
+            f"{params['periodicTol']}), period mass imbalance {summary.get('transient_mass_imbalance', -1):.3g} "
+            f"(fem.time.record_mass_tolerance = {record_tol}). Raw tables (phase 'transient'): "
+            f"{run_dir}/steps.csv. Raise fem.time.max_transient_periods, or refine fem.time.step / "
+            f"fem.solver.tolerance if the change stalls at the Picard noise.")
     if imbalance > record_tol:
         raise FemError(
-            f"{label} recorded run left the steady state: the {'largest per-step' if steady_feed else 'run-mean'} "
+            f"{label} recorded run left the steady state: the {what} "
             f"mass imbalance is {imbalance:.3g} > fem.time.record_mass_tolerance "
             f"= {record_tol} (gap density drifted by {summary['gap_density_drift']:.3g}). The spin-up steady "
             f"state (mass imbalance {summary['spinup_mass_imbalance']:.3g}) is in {run_dir}/steps.csv. "
             + (f"In fem.time.mode steady the record is the spun-up state: lower fem.time.spinup_tolerance "
                f"(= {params['spinupTol']}) below the record tolerance."
                if int(params.get("steadyOnly", 0)) else
+               f"The run was periodic after {summary.get('transient_periods', 0)} transient periods by "
+               f"fem.time.periodic_tolerance = {params['periodicTol']}: lower it (the record still drifts)."
+               if transient else
                f"A recorded run that leaves it did not settle (fem.time.settle_max_steps = "
                f"{params.get('nSettleMax')}, {summary.get('settle_steps', 0)} settling steps run); shorten "
                f"fem.time.screw_periods only to inspect, not to hide it."))
@@ -380,6 +470,7 @@ def run_fem(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: str 
         raise FemError(str(exc)) from None
     balance = check_feed(cfg, nodes, times, vz, period, dimension=dim)   # raises FeedRejected
     params = fem_parameters(cfg, inlet_file)
+    params.update(transient_parameters(cfg, vz, period))
     params.update(material_parameters(cfg))
     # DECISION (periodic feeds whose single phases the rolls could not take, e.g. a one-turn coarse
     # DEM feed asking rho_gap 0.01 ... 2.6 per phase): only the period mean is a condition (checked

@@ -346,6 +346,17 @@ def check_fem_time(cfg: Mapping) -> list[ConfigProblem]:
     pass its own test and fail the record's after the whole solve."""
     t = cfg["fem"]["time"]
     if t.get("mode") != "steady":
+        # a DEM or analytic feed changes over the screw period: its transient periods are compared
+        # at equal phases (fem_stage.transient_parameters), so the step must divide T_S; checked
+        # here too so that a DEM-fed run is refused before the DEM, not after it
+        if cfg["compaction"]["model"] == "fem" and cfg["feed"]["source"] in ("dem", "analytic"):
+            period = 60.0 / float(cfg["operation"]["screw_rpm"])
+            step = float(t["step"])
+            n = round(period / step)
+            if n < 2 or abs(n * step - period) > 1e-9 * period:
+                return [ConfigProblem("fem.time.step", step,
+                                      f"must divide the screw period T_S = {period:g} s into whole steps (>= 2) "
+                                      f"for the periodic {cfg['feed']['source']} feed in fem.time.mode periodic")]
         return []
     spin, rec = float(t["spinup_tolerance"]), float(t["record_mass_tolerance"])
     if spin > rec:
