@@ -13,8 +13,17 @@ whether the spin-up converged; with three converged levels the observed order
 p = log(|f1 - f2| / |f2 - f3|) / log(ratio) and the Richardson limit. A level that did not converge is recorded
 as such (its numbers are no solution; the order is then not reported).
 ``--straight`` runs the chamber without the side-wall taper (the case that converges today).
-CI runs only the coarsest level, in tests/test_fem3d_uniform.py. Cost grows fast: the P2 level 1
-(9 x 13 inlet nodes, 20 layers) has ~50k velocity DOFs, several seconds per linear solve here.
+CI runs only the coarsest level, in tests/test_fem3d_uniform.py. Measured (2026-12-13, 2-core VM
+under load, tapered chamber, P2, --ratio 1.5):
+
+  level  mesh        velocity DOFs  spin-up steps  wall    gap density  gap pressure  roll force
+  0      5 x 7 x 8    6651          78              47 s   0.56944      22.73 MPa     5490 N
+  1      7 x 10 x 12  20541         42             167 s   0.56779      20.99 MPa     5380 N
+  2      10 x 15 x 18 66069          not converged after 25 min (53 steps: gap density drifting
+                                    down to 0.49, mass out 86 % of in, steps rejected); stopped
+
+so no observed order in 3-D yet; levels 0 -> 1 change the gap density by 0.3 %, the gap pressure by
+7.6 %, the roll force by 2 % (the plane-strain CI mesh is 0.2 % / 7.6 % off its Richardson limit).
 """
 import argparse
 import json
