@@ -86,7 +86,7 @@ def fem_freefem_sources():
     """The FreeFEM files the FEM of this scene's dimension reads (rerun trigger of fem_solve)."""
     root = REPO / "freefem"
     folder = root / ("plane_strain" if int(config["fem"]["dimension"]) == 2 else "compaction3d")
-    return [str(root / "dpc.idp"), str(root / "barotropic_cap.idp")] + sorted(str(p) for p in folder.glob("*.[ie]dp"))
+    return [str(root / n) for n in ("dpc.idp", "barotropic_cap.idp", "transient_periods.idp")] + sorted(str(p) for p in folder.glob("*.[ie]dp"))
 
 
 def fem_material_path():
