@@ -226,8 +226,9 @@ fem:
     # (21 x 24: 241 steps). At rho_gap 0.57 (21 x 24): 114 steps at 0.5, ~85 at 1.
     spinup_cfl: 0.5
     # steady: the steady state under the period-mean inlet is the result (exact for a one-phase
-    # feed; loses the screw-period variation of a DEM feed). periodic: then run fem.time.screw_periods
-    # in physical time with the periodic inlet (its stability is an open problem, issue #9).
+    # feed; loses the screw-period variation of a DEM feed). periodic: then physical time with the
+    # periodic inlet: transient screw periods until the gap series repeats (max_transient_periods,
+    # periodic_tolerance below), then fem.time.screw_periods recorded (a one-phase feed settles first).
     mode: periodic
     spinup_max_steps: 200   # spin-up steps before the run is declared not steady
     # 2-D, mode periodic, one-phase feed (issue #9): after the local pseudo-time spin-up, steps of
