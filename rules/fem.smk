@@ -7,7 +7,8 @@
 #   {RESULTS}/fem/gap.csv             time, x, rho, p_top, p_bottom (2-D: one x = 0 row per time)
 #   {RESULTS}/fem/roll_profile.csv    time, roll, angle_deg (from the narrowest gap), pressure, shear [Pa]
 #   {RESULTS}/fem/mass_flux.csv       time, mass_in, mass_out [kg/s per m of width in 2-D]
-#   {RESULTS}/fem/*.parquet           the three tables above as Parquet (full precision)
+#   {RESULTS}/fem/solver_history.csv  every step of every phase (spin-up, settle, transient, record)
+#   {RESULTS}/fem/*.parquet           the four tables above as Parquet (full precision)
 #   {RESULTS}/fem/vtk/                .vtu snapshots (relative density, p, q, velocity)
 # fem.dimension chooses the solver; 2 = plane strain (this stage), 3 = the 3-D solver (later).
 
@@ -48,6 +49,10 @@ rule fem_solve:
         gap_parquet=f"{FEM_DIR}/gap.parquet",
         profile_parquet=f"{FEM_DIR}/roll_profile.parquet",
         mass_parquet=f"{FEM_DIR}/mass_flux.parquet",
+        # every step of every phase (spinup, settle, transient, record): iterations, residual,
+        # mass in/out, gap density and pressure; the convergence record of the run
+        history=f"{FEM_DIR}/solver_history.csv",
+        history_parquet=f"{FEM_DIR}/solver_history.parquet",
         vtk=directory(f"{FEM_DIR}/vtk"),
     params:
         fem=config["fem"],
@@ -76,7 +81,10 @@ rule fem_plots:
         gap=f"{FEM_DIR}/gap.csv",
         profile=f"{FEM_DIR}/roll_profile.csv",
         mass=f"{FEM_DIR}/mass_flux.csv",
+        history=f"{FEM_DIR}/solver_history.csv",
     output:
+        solver_history=report(f"{FEM_DIR}/solver_history.png", caption="../report/fem_solver_history.rst",
+                              category="FEM"),
         roll_profile=report(f"{FEM_DIR}/roll_profile.png", caption="../report/fem_roll_profile.rst",
                             category="FEM"),
         gap_history=report(f"{FEM_DIR}/gap_history.png", caption="../report/fem_gap_history.rst",
@@ -91,4 +99,4 @@ rule fem_plots:
         "../workflow_scripts/fem_plots.py"
 
 
-STAGE_TARGETS["fem"] += [f"{FEM_DIR}/roll_profile.png", f"{FEM_DIR}/gap_history.png"]
+STAGE_TARGETS["fem"] += [f"{FEM_DIR}/roll_profile.png", f"{FEM_DIR}/gap_history.png", f"{FEM_DIR}/solver_history.png"]

@@ -41,7 +41,7 @@ def cfg():
 @pytest.fixture(scope="module")
 def ci3d(tmp_path_factory):
     work = tmp_path_factory.mktemp("ci3d")
-    run_rule([str(RES / "fem" / "summary.json"), str(RES / "fem" / "gap_history.png"),
+    run_rule([str(RES / "fem" / "summary.json"), str(RES / "fem" / "solver_history.png"),
               str(RES / "ribbon" / "ribbon_summary.json")], work, scene=SCENES,
              fixtures={str(RES / "inlet" / name): FIXTURE / name
                        for name in ("inlet_velocity.txt", "inlet_velocity.json")},
@@ -143,6 +143,10 @@ def test_gap_tables_and_ribbon_across_the_width(ci3d, cfg):
     assert (gap["p_top"] > 0).all() and (gap["p_bottom"] > 0).all()
     assert ((gap["rho"] > cfg["fem"]["inlet_relative_density"]) & (gap["rho"] < 1)).all()
     assert (out / "fem" / "gap_history.png").stat().st_size > 0
+    # the convergence record: every spin-up step, then the steady state as the one record row
+    history = pd.read_parquet(out / "fem" / "solver_history.parquet")
+    assert (history["phase"] == "spinup").sum() == s["spinup_steps"] and (history["phase"] == "record").sum() == 1
+    assert (out / "fem" / "solver_history.png").stat().st_size > 10_000
     ribbon = json.loads((out / "ribbon" / "ribbon_summary.json").read_text())
     # the ribbon map of a steady record is the gap row itself: its statistics are those of the
     # inlet_nx equally spaced samples across the width (workflow_scripts/ribbon.py)

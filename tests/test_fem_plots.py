@@ -24,6 +24,12 @@ def _tables(folder, widths, times):
     pd.DataFrame([{"time": t, "x": x, "rho": 0.57, "p_top": 2e7, "p_bottom": 2e7} for t in times for x in widths]
                  ).to_csv(folder / "gap.csv", index=False)
     pd.DataFrame({"time": times, "mass_in": 0.05, "mass_out": 0.05}).to_csv(folder / "mass_flux.csv", index=False)
+    spin = [{"step": k, "phase": "spinup", "time": 0.25 * k, "iterations": 12 - k // 2, "residual": 5e-5,
+             "mass_in": 0.05, "mass_out": 0.05 * (1 - 0.5 ** k), "gap_density": 0.57 * (1 - 0.5 ** k)}
+            for k in range(1, 15)]
+    rec = [{"step": k, "phase": "record", "time": t, "iterations": 3, "residual": 5e-5, "mass_in": 0.05,
+            "mass_out": 0.05, "gap_density": 0.57} for k, t in enumerate(times)]
+    pd.DataFrame(spin + rec).to_csv(folder / "solver_history.csv", index=False)
     (folder / "summary.json").write_text(json.dumps({"dimension": 3 if len(widths) > 1 else 2,
                                                      "peak_pressure_Pa": 2e7, "neutral_angle_deg": 0.5,
                                                      "nip_angle_deg": 10.0, "gap_density_mass_balance": 0.573}))
@@ -33,7 +39,7 @@ def _tables(folder, widths, times):
 def test_both_figures_are_written_for_steady_and_recorded_runs(tmp_path, widths, times):
     _tables(tmp_path, widths, times)
     paths = fem_plots.plot_fem(tmp_path, tmp_path / "png")
-    assert [p.name for p in paths] == ["roll_profile.png", "gap_history.png"]
+    assert [p.name for p in paths] == ["roll_profile.png", "gap_history.png", "solver_history.png"]
     assert all(p.stat().st_size > 10_000 for p in paths)    # a drawn figure, not an empty canvas
 
 

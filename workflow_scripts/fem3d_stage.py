@@ -204,7 +204,7 @@ def convert_outputs(run_dir: Path, out_dir: Path, params: Mapping, balance: Mapp
         **recorded_periods(rec, params.get("stepsPerPeriod", 1) if int(params.get("nTransientMax", 0)) > 0 else 1),
         **solver_record(info, rec, spin, wall_seconds, balance),
     }
-    write_stage_tables(out_dir, gap, profile, mass, summary)
+    write_stage_tables(out_dir, gap, profile, mass, summary, steps)
     return summary
 
 

@@ -1,6 +1,7 @@
 """Plots of the FEM stage's tables (DESIGN §6 outputs), for people who would rather look than read.
 
-Reads what ``fem_solve`` writes (roll_profile.csv, gap.csv, mass_flux.csv, summary.json) and draws
+Reads what ``fem_solve`` writes (roll_profile.csv, gap.csv, mass_flux.csv, solver_history.csv,
+summary.json) and draws
 
 * ``roll_profile.png``: contact pressure and friction shear stress along the roll angle (0 = the
   narrowest gap) on both rolls at the last recorded time, with the neutral angle and the end of
@@ -8,7 +9,9 @@ Reads what ``fem_solve`` writes (roll_profile.csv, gap.csv, mass_flux.csv, summa
 * ``gap_history.png``: gap relative density and roll pressure at the gap against time, and the
   mass flux in and out (a steady-mode run has one record: points instead of lines). In 3-D,
   where gap.csv has many x, the gap quantities are width means and a third panel shows the last
-  slice across the width.
+  slice across the width;
+* ``solver_history.png``: the convergence record (solver_history.csv) over all phases: gap density,
+  mass imbalance and Picard maps per step, coloured by phase.
 
 Only plotting: every number comes from the stage's tables. Standalone::
 
@@ -109,8 +112,49 @@ def plot_gap_history(gap: pd.DataFrame, mass: pd.DataFrame, summary: dict, path:
     plt.close(fig)
 
 
+PHASE_COLOURS = {"spinup": "tab:blue", "settle": "tab:orange", "transient": "tab:green", "record": "tab:red"}
+
+
+def plot_solver_history(history: pd.DataFrame, summary: dict, path: Path) -> None:
+    """Convergence record against the step number, coloured by phase: gap density (with the
+    a-priori balance), relative mass imbalance |in - out| / in (log) and Picard maps per step.
+    The steady-mode record is the spun-up state again (step 0), so it is drawn at the end."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    h = history.reset_index(drop=True)
+    n = np.arange(1, len(h) + 1)   # running step number over all phases
+    imbalance = (h["mass_in"] - h["mass_out"]).abs() / h["mass_in"].abs().clip(lower=1e-300)
+    fig, axes = plt.subplots(3, 1, figsize=(7, 6.9), sharex=True, constrained_layout=True)
+    for phase, colour in PHASE_COLOURS.items():
+        sel = (h["phase"] == phase).to_numpy()
+        if not sel.any():
+            continue
+        style = dict(color=colour, marker="." if sel.sum() < 50 else None, lw=1, label=phase)
+        axes[0].plot(n[sel], h["gap_density"][sel], **style)
+        axes[1].semilogy(n[sel], imbalance[sel].clip(lower=1e-12), **style)
+        axes[2].plot(n[sel], h["iterations"][sel], **style)
+    rho_mb = summary.get("gap_density_mass_balance")
+    if rho_mb is not None:
+        axes[0].axhline(rho_mb, color="k", ls=":", lw=0.8, label="a-priori mass balance")
+    axes[0].set_ylabel("gap relative density [-]")
+    axes[0].legend(fontsize=8, ncol=3)
+    axes[1].set_ylabel("|in - out| / in [-]")
+    axes[2].set_ylabel("Picard maps per step")
+    axes[2].set_xlabel("step (all phases)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    axes[0].set_title(f"FEM convergence record ({int(summary.get('dimension', 0))}-D, "
+                      f"{int(summary.get('spinup_steps', 0))} spin-up steps, "
+                      f"{int(summary.get('transient_periods', 0))} transient periods)", fontsize=10)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def plot_fem(fem_dir: str | Path, out_dir: str | Path | None = None) -> list[Path]:
-    """Both figures from the tables in ``fem_dir`` -> PNG paths (in ``out_dir``, default fem_dir)."""
+    """The three figures from the tables in ``fem_dir`` -> PNG paths (in ``out_dir``, default fem_dir)."""
     fem_dir = Path(fem_dir)
     out_dir = Path(out_dir) if out_dir else fem_dir
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -118,12 +162,15 @@ def plot_fem(fem_dir: str | Path, out_dir: str | Path | None = None) -> list[Pat
     profile = pd.read_csv(fem_dir / "roll_profile.csv")
     gap = pd.read_csv(fem_dir / "gap.csv")
     mass = pd.read_csv(fem_dir / "mass_flux.csv")
-    for name, df in (("roll_profile.csv", profile), ("gap.csv", gap), ("mass_flux.csv", mass)):
+    history = pd.read_csv(fem_dir / "solver_history.csv")
+    for name, df in (("roll_profile.csv", profile), ("gap.csv", gap), ("mass_flux.csv", mass),
+                     ("solver_history.csv", history)):
         if df.empty:
             raise ValueError(f"{fem_dir / name}: no rows to plot")
-    paths = [out_dir / "roll_profile.png", out_dir / "gap_history.png"]
+    paths = [out_dir / "roll_profile.png", out_dir / "gap_history.png", out_dir / "solver_history.png"]
     plot_roll_profile(profile, summary, paths[0])
     plot_gap_history(gap, mass, summary, paths[1])
+    plot_solver_history(history, summary, paths[2])
     return paths
 
 

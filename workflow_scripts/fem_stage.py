@@ -318,11 +318,12 @@ def recorded_periods(rec: pd.DataFrame, steps_per_period: int) -> dict:
 
 
 def write_stage_tables(out_dir: Path, gap: pd.DataFrame, profile: pd.DataFrame, mass: pd.DataFrame,
-                       summary: Mapping) -> None:
-    """The stage's output tables (atomic writes): gap, roll_profile and mass_flux as CSV (10
+                       summary: Mapping, history: pd.DataFrame) -> None:
+    """The stage's output tables (atomic writes): gap, roll_profile, mass_flux and solver_history
+    (every step of every phase: spinup, settle, transient, record; FreeFEM's steps.csv) as CSV (10
     significant digits) and Parquet (full precision, typed), and summary.json."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    for name, table in (("gap", gap), ("roll_profile", profile), ("mass_flux", mass)):
+    for name, table in (("gap", gap), ("roll_profile", profile), ("mass_flux", mass), ("solver_history", history)):
         write_csv_atomic(table, out_dir / f"{name}.csv")
         write_parquet_atomic(table, out_dir / f"{name}.parquet")
     write_json_atomic(out_dir / "summary.json", summary, allow_nan=True)
@@ -387,7 +388,7 @@ def convert_outputs(run_dir: Path, out_dir: Path, params: Mapping, balance: Mapp
         **recorded_periods(rec, params.get("stepsPerPeriod", 1) if int(params.get("nTransientMax", 0)) > 0 else 1),
         **solver_record(info, rec, spin, wall_seconds, balance),
     }
-    write_stage_tables(out_dir, gap, profile, mass, summary)
+    write_stage_tables(out_dir, gap, profile, mass, summary, steps)
     return summary
 
 
