@@ -17,6 +17,8 @@ fem:
   # 225 (205 s, 19 Picard maps per step): mass in = out to 0.11 %, gap density 0.638 against the
   # balance's 0.644. (0.02 stopped at 1.25 % imbalance, above fem.time.record_mass_tolerance, which
   # steady mode now refuses in the config check.)
+  # Re-measured with the symmetric L D L^T momentum solve (session 4, loaded VM): 91 spin-up steps,
+  # 92 s, the same state (gap density 0.6376, gap pressure 24.0 MPa, roll force 217 kN/m).
   time: {mode: steady, screw_periods: 1, spinup_max_steps: 300, spinup_tolerance: 0.005}
   solver: {tolerance: 1.0e-4, max_iterations: 40}
 
