@@ -101,16 +101,26 @@ def run_freefem(script: str | Path, workdir: str | Path, log: str | Path | None 
                             stderr=subprocess.STDOUT, text=True, bufsize=1)
     chunks = []
     assert proc.stdout is not None
-    for line in proc.stdout:
-        chunks.append(line)
-        if echo:
-            sys.stdout.write(line)
-            sys.stdout.flush()
-    rc = proc.wait(timeout=timeout)
-    output = "".join(chunks)
+    # the log is written line by line, so a long 3-D run shows its progress in the rule's log file
+    # (and an interrupted run leaves its steps there); a log is not a result, so not atomic
+    log_file = None
     if log is not None:
         Path(log).parent.mkdir(parents=True, exist_ok=True)
-        Path(log).write_text(output)
+        log_file = open(log, "w")
+    try:
+        for line in proc.stdout:
+            chunks.append(line)
+            if log_file is not None:
+                log_file.write(line)
+                log_file.flush()
+            if echo:
+                sys.stdout.write(line)
+                sys.stdout.flush()
+        rc = proc.wait(timeout=timeout)
+    finally:
+        if log_file is not None:
+            log_file.close()
+    output = "".join(chunks)
     bad = _ERROR_PATTERNS.search(output)
     if rc != 0 or bad:
         tail = "\n".join(output.splitlines()[-25:])
