@@ -288,6 +288,7 @@ fem:
     contact_penalty: 1000.0 # -, roll and wall no-penetration penalty in units of (2 eta + dt K_t) / h
   output:
     vtk_every: 10           # recorded steps between .vtu snapshots (0 = last only is not written)
+    spinup_vtk_every: 0     # 3-D: spin-up steps between vtk/spinup_NNNN.vtu snapshots (0 = none; where a spin-up gains mass, issue #6)
     slip_threshold: 0.95    # -, tau / (mu p_n) below which the roll contact counts as sticking (nip angle)
 
 # ----------------------------------------------------------------------------------------------

@@ -296,6 +296,7 @@ properties:
         default: {}
         properties:
           vtk_every: {type: integer, minimum: 0, maximum: 100000, default: 10, description: "recorded steps between .vtu snapshots (0: none)"}
+          spinup_vtk_every: {type: integer, minimum: 0, maximum: 100000, default: 0, description: "3-D: spin-up steps between vtk/spinup_NNNN.vtu snapshots (0: none)"}
           slip_threshold: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.95, description: "-, tau/(mu p_n) below which the contact sticks (signed: forward slip is not gross slip)"}
 
   materials:

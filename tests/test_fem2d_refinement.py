@@ -28,3 +28,17 @@ def test_oscillating_or_stalled_sequences_have_no_order():
     obs = observed_order
     assert all(math.isnan(v) for v in obs(1.0, 2.0, 1.5))
     assert all(math.isnan(v) for v in obs(1.0, 1.0, 1.0))
+
+
+@pytest.mark.parametrize("order", [0.8, 1.0, 2.0])
+@pytest.mark.parametrize("ratios", [(1.5, 1.2), (1.205, 1.245)])
+def test_observed_order_with_unequal_refinement_ratios(order, ratios):
+    # f(h) = L + C h^p on h = 1, 1/r12, 1/(r12 r23) (the 3-D study's explicit meshes,
+    # bench/bench_fem3d_refinement.py --mesh): order and limit recovered to the bisection's precision
+    r12, r23 = ratios
+    limit, c = 0.5678, -0.02
+    f = [limit + c * h ** order for h in (1.0, 1.0 / r12, 1.0 / (r12 * r23))]
+    p, lim = observed_order(*f, ratio=r12, ratio23=r23)
+    assert p == pytest.approx(order, rel=1e-9)
+    assert lim == pytest.approx(limit, rel=1e-9)
+    assert observed_order(*f[:2], f[2], ratio=r12, ratio23=r12)[0] != pytest.approx(order, rel=1e-3)

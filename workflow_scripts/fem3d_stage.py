@@ -86,6 +86,7 @@ def fem3d_parameters(cfg: Mapping, inlet_file: str | Path) -> dict:
     p["spinupFarNlTol"] = float(_get(solver, "spinup_far_tolerance", 1.0e-3))
     p["spinupFarImbalance"] = float(_get(tcfg, "spinup_far_imbalance", 0.01))
     p["spinupFirstStep"] = float(_get(tcfg, "spinup_first_step", 0.25))
+    p["spinupVtkEvery"] = int(_get(cfg["fem"].get("output", {}), "spinup_vtk_every", 0))
     return p
 
 
