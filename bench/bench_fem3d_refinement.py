@@ -66,9 +66,23 @@ not (-1.1, then -4.0 MPa: observed order -3.2; the associated rule's free-outlet
 falling, as in 2-D, config/config.yaml fem.cap_flow_rule); the peak pressure is not monotone (+11 %,
 -2.8 %; no order); the roll force falls by 3.0 % and then 4.5 % (order -0.9): not converged. (With
 8 x 12 x 14, 253 s, 50 steps, as the third level: 0.56867, 20.04 MPa, 29.1 MPa, 5256 N.)
-Open: a friction normal pressure that is not singular at the edge (e.g. the cell's -n.sigma.n, or
-the penalty reaction capped by the cell's mean stress), then this study with cheek friction; the
-gap-pressure and roll-force trends on the finest levels.
+The tables above predate the fix. Since commit 3a42072 the fixed walls' friction normal pressure is
+the penalty reaction capped at p + 2/3 q_yield (freefem/compaction3d/forms.idp DECISION), and the
+study runs with the scene's cheek friction (0.4). Measured (2-core VM beside one other FreeFEM run,
+--ratio 1.5):
+
+  mesh         tetrahedra  velocity DOFs  spin-up steps  wall     gap density  gap pressure  peak      roll force
+  5 x 7 x 8     1200        6651           45               43 s  0.56947      22.74 MPa     25.6 MPa  5495 N
+  7 x 10 x 12   4050       20541           54              204 s  0.56878      21.63 MPa     28.2 MPa  5306 N
+  10 x 15 x 18 13860       66069           90             1071 s  0.56890      17.83 MPa     27.9 MPa  5088 N
+  (8 x 12 x 14  6545       32298           71              364 s  0.56884      20.36 MPa     28.2 MPa  5238 N)
+
+All converge (seconds per linear solve 0.083 / 0.58 / 2.7). The gap density converges to ~2e-4, 1.0 %
+below the balance 0.57447 (differences 6.9e-4 then -1.1e-4: the sign change is at the spin-up
+tolerance, no order). The peak pressure changes by +10 % then -0.8 %. The gap pressure (-1.1, then
+-3.8 MPa: observed order -3.0) and the roll force (-3.4 %, then -4.1 %: order -0.35) do not converge
+on these meshes, as without cheek friction: the free-outlet section mean of the associated cap flow
+keeps falling with refinement (2-D: config/config.yaml fem.cap_flow_rule). Open: that trend.
 """
 import argparse
 import json
