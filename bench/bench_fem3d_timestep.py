@@ -16,26 +16,28 @@ between consecutive time steps is the time-discretisation error estimate of the 
 density step is first-order implicit: the change between T/n and T/2n is about the error of T/n).
 Runs serially (one FreeFEM at a time).
 
-Measured (2026-12-13, 2-core VM shared with one or two other FreeFEM runs, P2, 5 x 7 x 8 mesh,
-6651 DOFs, lobe amplitude 0.5, U = 1.27 mm/s, T_S = 1.25 s; solver of commit 8f5a6d6):
+Measured (2026-12-13, 2-core VM shared with one other run, P2, 5 x 7 x 8 mesh, 6651 DOFs, lobe
+amplitude 0.5, U = 1.27 mm/s, T_S = 1.25 s; with the wall-friction cap of commit 3a42072):
 
-  steps/period  dt       transient periods  maps/step (record)  wall     period mass imbalance
-  25            0.05 s   13                  9.0                 1022 s   0.95 %
-  50            0.025 s  17                  6.6                 1598 s   0.92 %
+  steps/period  dt       transient periods  maps/step (record)  wall    period mass imbalance
+  25            0.05 s   10                  8.8                 636 s   0.13 %
+  50            0.025 s  10                  6.7                 931 s   0.07 %
 
   quantity (recorded period)      T/25         T/50         change
-  period-mean gap density         0.56308      0.56314      1.0e-4
-  peak gap pressure               25.10 MPa    25.19 MPa    0.34 %
-  roll force                      5315 N       5331 N       0.30 %
-  roll torque                     51.6 N m     50.9 N m     1.4 %
-  snake amplitude (max_x p-p)     0.0041       0.0050       17 %
+  period-mean gap density         0.56907      0.56864      7.6e-4
+  peak gap pressure               26.38 MPa    26.39 MPa    0.04 %
+  roll force                      5538 N       5536 N       0.03 %
+  roll torque                     53.7 N m     52.8 N m     1.8 %
+  snake amplitude (max_x p-p)     0.00165      0.00198      17 %
 
-The mean quantities are converged in the time step to a few 1e-3; the snake (a 0.4-0.5 % density
-oscillation at the gap on this coarse mesh, the feed zone smoothing the +-50 % lobe) is not: its
-first-order time error is ~17 % at T/25. Most of the transient periods wear off the excursion
-that follows the switch from the pseudo-time spin-up to physical time (gap density down to 0.536
-at t ~ 2.5 s, then back over ~10 s; the same excursion with the uniform feed, smaller at dt 0.25 s:
-first order in dt), so they are physics of the model's slow feed zone, not solver trouble.
+The mean quantities are converged in the time step to < 1e-3; the snake (a 0.2 % density oscillation
+at the gap on this coarse mesh, the feed zone smoothing the +-50 % lobe) is not: its first-order
+time error is ~17 % at T/25. Most of the transient periods wear off the excursion that follows the
+switch from the pseudo-time spin-up to physical time (with the uniform feed too: the gap density
+falls 4-6 % within ~2 s and comes back over ~10 s; smaller at dt 0.25 s, i.e. first order in dt), so
+they are physics of the model's slow feed zone, not solver trouble. Before the cap the same runs
+took 13 / 17 periods and were recorded at 0.95 / 0.92 % mass imbalance, 1 % below this gap density:
+still recovering, yet inside the 1 % mass tolerance of fem.time.record_mass_tolerance.
 """
 import argparse
 import json
