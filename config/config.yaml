@@ -231,11 +231,17 @@ fem:
     # periodic_tolerance below), then fem.time.screw_periods recorded (a one-phase feed settles first).
     mode: periodic
     spinup_max_steps: 200   # spin-up steps before the run is declared not steady
-    # 2-D, mode periodic, one-phase feed (issue #9): after the local pseudo-time spin-up, steps of
-    # fem.time.step with the period-mean feed until the spin-up criteria hold with the recorded scheme;
-    # the local spin-up alone left the dilated feed zone 3 % too full and the recorded run drifted.
-    # 0 skips it. A feed with more than one distinct phase skips it and runs transient periods instead.
+    # mode periodic, one-phase feed (issue #9; both dimensions, freefem/settle_mean_feed.idp): after
+    # the local pseudo-time spin-up, steps of fem.time.step with the period-mean feed until the
+    # spin-up criteria hold with the recorded scheme; the local spin-up alone left the dilated feed
+    # zone 3 % too full and the recorded run drifted. 0 skips it. A feed with more than one distinct
+    # phase skips it and runs transient periods instead, after the optional pass below.
     settle_max_steps: 2000
+    # mode periodic, feed with more than one distinct phase: a settling pass of this physical-time
+    # step [s] under the feed's mean (as the time loop samples it) between the spin-up and the
+    # transient periods, at most transient_settle_max_steps steps; 0 = none (the default).
+    transient_settle_step: 0.0
+    transient_settle_max_steps: 200
     # mode periodic, feed with more than one distinct phase (issue #6 "time loop"; both dimensions):
     # after the spin-up, whole screw periods with the periodic inlet ("transient" in steps.csv) until
     # the gap density and the gap pressure repeat, max_k |f_c(t_k) - f_c-1(t_k)| / mean |f_c| <

@@ -11,7 +11,7 @@ from workflow_scripts.config import load_config
 from workflow_scripts.fem_stage import end_of_gross_slip, neutral_angle, roll_force_torque
 from workflow_scripts.inlet import fem_inlet_nodes, uniform_feed
 from workflow_scripts.mass_balance import (FeedRejected, check_feed, gap_density_required,
-                                           period_mean, roll_surface_speed)
+                                           period_mean, roll_surface_speed, sampled_period_mean)
 
 
 def cfg2d(**fem_mesh):
@@ -68,6 +68,34 @@ def test_period_mean_is_exact_for_the_piecewise_linear_feed():
     assert abs(period_mean(np.cos(2 * np.pi * t / T), t, T)) < 1e-15
     # Non-uniform phases, values 1 at t=0 and 3 at t=0.25 T: the linear interpolant's mean is 2.
     assert period_mean(np.array([1.0, 3.0]), np.array([0.0, 0.25 * T]), T) == pytest.approx(2.0, rel=1e-14)
+
+
+def test_sampled_period_mean_aliases_a_coarse_step():
+    # Four phases 1, 1, 3, 1 at t = 0, T/4, T/2, 3T/4: the exact (trapezoid) mean is 1.5. A time loop
+    # of step T/4 applies t = T/4 .. T: the four phases, mean 1.5; of step T/2 it applies t = T/2
+    # and T, the values 3 and 1: mean 2 (the spike is sampled every time, +33 %).
+    T = 1.25
+    t = np.arange(4) * T / 4
+    q = np.array([1.0, 1.0, 3.0, 1.0])
+    assert period_mean(q, t, T) == pytest.approx(1.5, rel=1e-14)
+    assert sampled_period_mean(q, t, T, T / 4) == pytest.approx(1.5, rel=1e-14)
+    assert sampled_period_mean(q, t, T, T / 2) == pytest.approx(2.0, rel=1e-14)
+    # between phases: t = T/8, 3T/8, ... hit the interpolant's midpoints 1, 2, 2, 1 -> 1.5 again
+    assert sampled_period_mean(q, t, T, T / 8) == pytest.approx(1.5, rel=1e-14)
+
+
+def test_feed_the_time_step_aliases_is_refused_before_the_fem():
+    cfg = load_config({"fem": {"dimension": 3, "mesh": {"inlet_nx": 5, "inlet_ny": 7},
+                               "time": {"mode": "periodic", "step": 0.625}}})
+    nodes = fem_inlet_nodes(cfg)
+    _, vz = uniform_feed(nodes, 1e-3)
+    times = np.arange(4) * 1.25 / 4
+    vz4 = vz[0] * np.array([1.0, 1.0, 3.0, 1.0])[:, None]
+    with pytest.raises(FeedRejected, match=r"fem\.time\.step = 0\.625 s .* 33\.33 % off .*record_mass_tolerance = 0\.01"):
+        check_feed(cfg, nodes, times, vz4, 1.25, time_step=0.625)
+    out = check_feed(cfg, nodes, times, vz4, 1.25, time_step=0.3125)
+    assert out["inflow_sampling_error"] < 1e-14
+    assert "inflow_sampling_error" not in check_feed(cfg, nodes, times, vz4, 1.25)   # mode steady: no time loop
 
 
 def test_gap_density_rejects_nan_inflow():

@@ -44,7 +44,7 @@ from workflow_scripts.fem_stage import (FemError, _get, _read_info, end_of_gross
                                         transient_parameters)
 from workflow_scripts.freefem import FREEFEM_DIR, run_freefem, write_params_idp
 from workflow_scripts.inlet import read_inlet_velocity, require_config_inlet_nodes
-from workflow_scripts.mass_balance import check_feed
+from workflow_scripts.mass_balance import check_feed, physical_time_step
 
 SCRIPT_3D = FREEFEM_DIR / "compaction3d" / "compaction3d.edp"
 VELOCITY_ELEMENTS = ("P1", "P1b", "P2")
@@ -225,7 +225,8 @@ def run_fem3d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
         require_config_inlet_nodes(cfg, nodes, str(inlet_file), dimension=3)
     except ValueError as exc:
         raise FemError(str(exc)) from None
-    balance = check_feed(cfg, nodes, times, vz, period, dimension=3)   # raises FeedRejected
+    balance = check_feed(cfg, nodes, times, vz, period, dimension=3,   # raises FeedRejected
+                         time_step=physical_time_step(cfg))
     params = fem3d_parameters(cfg, inlet_file)
     params.update(transient_parameters(cfg, vz, period))
     params.update(material_parameters(cfg))

@@ -50,7 +50,7 @@ import pandas as pd
 from workflow_scripts.config import REPO_ROOT, load_config
 from workflow_scripts.freefem import FREEFEM_DIR, run_freefem, write_params_idp
 from workflow_scripts.inlet import read_inlet_velocity, require_config_inlet_nodes, screw_period
-from workflow_scripts.mass_balance import check_feed
+from workflow_scripts.mass_balance import check_feed, physical_time_step
 from workflow_scripts.atomic import write_csv_atomic, write_json_atomic, write_parquet_atomic
 
 SCRIPT_2D = FREEFEM_DIR / "plane_strain" / "compaction2d.edp"
@@ -116,6 +116,8 @@ def fem_parameters(cfg: Mapping, inlet_file: str | Path) -> dict:
         "nSpinupMax": int(_get(tcfg, "spinup_max_steps", 200)),
         # steady mode records the spun-up state itself; only a recorded run settles first (issue #9)
         "nSettleMax": 0 if mode == "steady" else int(_get(tcfg, "settle_max_steps", 2000)),
+        "dtSettle": step,          # a steady feed settles at the recorded step and must settle
+        "settleRequired": 1,       # (transient_parameters changes both for a periodic feed)
         # transient periods (periodic feed, mode periodic): set by transient_parameters from the feed
         "nTransientMax": 0,
         "stepsPerPeriod": 1,
@@ -168,8 +170,11 @@ def transient_parameters(cfg: Mapping, vz: np.ndarray, period: float) -> dict:
     if abs(float(period) - t_s) > 1e-9 * t_s:
         raise ValueError(f"the inlet file's period {period:g} s is not the screw period T_S = {t_s:g} s "
                          f"(operation.screw_rpm): regenerate the inlet file for this config")
+    settle_step = float(_get(tcfg, "transient_settle_step", 0.0))
     return {"nTransientMax": int(_get(tcfg, "max_transient_periods", 30)), "stepsPerPeriod": n,
-            "nSettleMax": 0}
+            # optional long-step pass under the period-mean feed first (freefem/settle_mean_feed.idp)
+            "nSettleMax": int(_get(tcfg, "transient_settle_max_steps", 200)) if settle_step > 0 else 0,
+            "dtSettle": settle_step if settle_step > 0 else step, "settleRequired": 0}
 
 
 def material_parameters(cfg: Mapping) -> dict:
@@ -469,7 +474,8 @@ def run_fem(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: str 
         require_config_inlet_nodes(cfg, nodes, str(inlet_file), dimension=dim)
     except ValueError as exc:
         raise FemError(str(exc)) from None
-    balance = check_feed(cfg, nodes, times, vz, period, dimension=dim)   # raises FeedRejected
+    balance = check_feed(cfg, nodes, times, vz, period, dimension=dim,   # raises FeedRejected
+                         time_step=physical_time_step(cfg))
     params = fem_parameters(cfg, inlet_file)
     params.update(transient_parameters(cfg, vz, period))
     params.update(material_parameters(cfg))

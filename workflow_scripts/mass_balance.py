@@ -57,6 +57,30 @@ def period_mean(values: np.ndarray, times: np.ndarray, period: float) -> float:
     return float(np.trapezoid(v, t) / period)
 
 
+def sampled_period_mean(values: np.ndarray, times: np.ndarray, period: float, step: float) -> float:
+    """Mean of a periodic sample ``values(times)`` as a time loop of step ``step`` [s] sees it.
+
+    The FEM's physical-time steps (backward Euler) apply the inlet at t_k = k step, k = 1 .. n,
+    n step = period, interpolated linearly between phases; the mass they feed per period is
+    step * sum_k values(t_k). For a noisy DEM feed sampled coarser than its phases this differs from
+    :func:`period_mean` (aliasing): ci DEM feed (125 phases in 1.25 s), inflow +1.3 % at 0.025 s,
+    +3e-5 at 0.0125 s.
+    """
+    values = np.asarray(values, float).ravel()
+    times = np.asarray(times, float).ravel()
+    if values.size == 1:
+        return float(values[0])
+    n = int(round(period / step))
+    if n < 1:
+        raise ValueError(f"sampled_period_mean: step {step} s is longer than the period {period} s")
+    order = np.argsort(times)
+    t = np.append(times[order], times[order][0] + period)
+    v = np.append(values[order], values[order][0])
+    tk = np.arange(1, n + 1) * step
+    tk = t[0] + np.mod(tk - t[0], period)
+    return float(np.interp(tk, t, v).mean())
+
+
 def gap_density_required(rho_in: float, inflow_rate: np.ndarray | float, exit_speed: float,
                          gap: float, width: float = 1.0) -> np.ndarray | float:
     """Relative density at the gap that balances the inflow: rho_in Q / (v_exit g w_R) [-].
@@ -75,12 +99,25 @@ def gap_density_required(rho_in: float, inflow_rate: np.ndarray | float, exit_sp
     return float(out) if np.ndim(out) == 0 else out
 
 
+def physical_time_step(cfg: Mapping) -> float | None:
+    """fem.time.step [s] when the FEM steps through the feed's phases in physical time (compaction
+    model fem, mode periodic), else None (mode steady runs only the period-mean feed; the analytical
+    model has no time loop)."""
+    tcfg = cfg["fem"]["time"]
+    if cfg.get("compaction", {}).get("model", "fem") != "fem" or tcfg.get("mode", "periodic") != "periodic":
+        return None
+    return float(tcfg["step"])
+
+
 def check_feed(cfg: Mapping, nodes: np.ndarray, times: np.ndarray, vz: np.ndarray, period: float,
-               dimension: int | None = None) -> dict:
+               dimension: int | None = None, time_step: float | None = None) -> dict:
     """Refuse a feed the rolls cannot take (rho_gap >= 1) or that starves them (rho_gap < rho_in).
 
-    Returns the balance as a dict (SI units); raises :class:`FeedRejected` naming both numbers
-    and what to change.
+    ``time_step`` [s] (the FEM's physical-time step, for a run that steps through the phases):
+    also refuse a feed whose inflow, sampled at that step (:func:`sampled_period_mean`), misses the
+    period mean by more than fem.time.record_mass_tolerance -- the FEM would be fed a different mass
+    than the DEM delivered. Returns the balance as a dict (SI units); raises :class:`FeedRejected`
+    naming the numbers and what to change.
     """
     dim = int(cfg["fem"]["dimension"] if dimension is None else dimension)
     try:
@@ -109,6 +146,17 @@ def check_feed(cfg: Mapping, nodes: np.ndarray, times: np.ndarray, vz: np.ndarra
         "gap_density_required_min_phase": float(np.min(rho_phase)),
         "gap_density_required_max_phase": float(np.max(rho_phase)),
     }
+    if time_step is not None and len(q_phase) > 1:
+        q_sampled = sampled_period_mean(q_phase, times, period, float(time_step))
+        error = abs(q_sampled / q_mean - 1.0)
+        tol = float(cfg["fem"]["time"].get("record_mass_tolerance", 0.01))
+        result.update({"inflow_rate_sampled_mean": q_sampled, "inflow_sampling_error": error})
+        if error > tol:
+            raise FeedRejected(
+                f"fem.time.step = {time_step} s samples the inlet's {len(q_phase)} phases so that the mean "
+                f"inflow per screw period is {q_sampled:.5g} {result['inflow_rate_unit']}, {100 * error:.2f} % "
+                f"off its period mean {q_mean:.5g} (constraint: within fem.time.record_mass_tolerance = {tol}); "
+                f"choose a step that resolves the phases (the phase spacing is {period / len(q_phase):.4g} s)")
     cap = rho_in * v_exit * gap * width
     if rho_gap >= 1.0:
         raise FeedRejected(
@@ -128,7 +176,7 @@ def check_feed(cfg: Mapping, nodes: np.ndarray, times: np.ndarray, vz: np.ndarra
 
 def check_inlet_file(cfg: Mapping, inlet_path: str | Path) -> dict:
     nodes, times, vz, period = read_inlet_velocity(inlet_path)
-    return check_feed(cfg, nodes, times, vz, period)
+    return check_feed(cfg, nodes, times, vz, period, time_step=physical_time_step(cfg))
 
 
 def write_json(path: str | Path, data: Mapping) -> None:
