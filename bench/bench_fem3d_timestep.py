@@ -78,20 +78,21 @@ def run_time_step(n: int, args) -> dict:
                         "analytic": {"mean_velocity": float(base["feed"]["uniform_velocity"]),
                                      "amplitude": args.amplitude}},
                "fem": {"time": {"mode": "periodic", "step": period / n, "screw_periods": 1,
-                                "max_transient_periods": args.max_transient_periods},
+                                "max_transient_periods": args.max_transient_periods,
+                                "transient_settle_step": args.settle_step},
                        "output": {"vtk_every": 0}}}
     cfg = validate_config(load_config(args.scene, overlay))
     work = Path(args.work) / f"n{n}"
     nodes, times, vz, feed_period, meta = make_feed(cfg)
     write_inlet_velocity(work / "inlet_velocity.txt", nodes, times, vz, feed_period, meta)
-    row = {"steps_per_period": n, "time_step_s": period / n}
+    row = {"steps_per_period": n, "time_step_s": period / n, "settle_step_s": args.settle_step}
     t0 = time.perf_counter()
     try:
         s = run_fem3d(cfg, work / "inlet_velocity.txt", work / "fem", log=work / "fem.log", echo=args.echo)
     except Exception as exc:   # a run that fails is a result of the study: record it, go on
         row.update(converged=False, error=str(exc).splitlines()[0][:300], wall_s=time.perf_counter() - t0)
         return row
-    row.update(converged=True, wall_s=time.perf_counter() - t0,
+    row.update(converged=True, wall_s=time.perf_counter() - t0, settle_steps=s["settle_steps"],
                transient_periods=s["transient_periods"], transient_steps=s["transient_steps"],
                iterations_per_step=float(np.mean(s["nonlinear_iterations_per_step"])),
                transient_nonconverged_steps=s["transient_nonconverged_steps"],
@@ -110,6 +111,8 @@ def main(argv=None) -> int:
     ap.add_argument("--steps-per-period", type=int, nargs="+", default=[25, 50])
     ap.add_argument("--amplitude", type=float, default=0.5, help="feed.analytic.amplitude of the lobe")
     ap.add_argument("--max-transient-periods", type=int, default=30)
+    ap.add_argument("--settle-step", type=float, default=0.0,
+                    help="fem.time.transient_settle_step [s]: settling pass under the mean feed first (0: none)")
     ap.add_argument("--work", default="results/bench/fem3d_timestep")
     ap.add_argument("--out", default="results/bench/fem3d_timestep.csv")
     ap.add_argument("--echo", action="store_true", help="stream FreeFEM's progress")

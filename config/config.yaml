@@ -239,8 +239,10 @@ fem:
     settle_max_steps: 2000
     # mode periodic, feed with more than one distinct phase: a settling pass of this physical-time
     # step [s] under the feed's mean (as the time loop samples it) between the spin-up and the
-    # transient periods, at most transient_settle_max_steps steps; 0 = none (the default).
+    # transient periods, at most transient_settle_max_steps steps; 0 = none (the default). It ends
+    # once the spin-up criteria hold on every step for transient_settle_hold_periods screw periods.
     transient_settle_step: 0.0
+    transient_settle_hold_periods: 2.0
     transient_settle_max_steps: 200
     # mode periodic, feed with more than one distinct phase (issue #6 "time loop"; both dimensions):
     # after the spin-up, whole screw periods with the periodic inlet ("transient" in steps.csv) until
@@ -254,7 +256,8 @@ fem:
     # ci DEM feed, dt 0.0125 s: 4 periods, then a floor of 2e-3 (density) / 4e-3 (pressure) set by one
     # phase per period whose Picard iteration stalls at residual 2-7e-4 (fem.solver.tolerance 1e-4).
     # The same feed at dt 0.025 s was not periodic in 30 periods (changes 4 % / 40 %, a fifth of the
-    # steps above the Picard tolerance): a DEM feed needs the finer step.
+    # steps above the Picard tolerance): a DEM feed needs the finer step. (0.025 s is now refused for
+    # that feed: it samples the 125 phases with a mean inflow 1.14 % off, mass_balance.sampled_period_mean.)
     max_transient_periods: 30
     periodic_tolerance: 5.0e-3  # -, cycle-to-cycle change of the gap density and pressure series
     spinup_tolerance: 1.0e-3  # -, spin-up ends when |mass_in - mass_out| / mass_in and max|drho/dt| g / (omega R) are below this

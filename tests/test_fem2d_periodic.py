@@ -164,6 +164,18 @@ def test_time_step_must_divide_the_screw_period():
     assert transient_parameters(cfg, vz[:1], period) == {"nTransientMax": 0, "stepsPerPeriod": 1}
 
 
+def test_the_settling_pass_of_a_periodic_feed_is_opt_in():
+    # fem.time.transient_settle_step (freefem/settle_mean_feed.idp): off by default; on, it runs at
+    # its own step, need not settle (settleRequired 0), and must meet the criteria on every step of
+    # transient_settle_hold_periods (2) screw periods: 2 x 1.25 s / 0.25 s = 10 steps
+    _, _, vz, period = pulsating_feed(periodic_config())
+    assert transient_parameters(periodic_config(), vz, period)["nSettleMax"] == 0
+    p = transient_parameters(periodic_config(transient_settle_step=0.25), vz, period)
+    assert (p["nSettleMax"], p["dtSettle"], p["settleRequired"], p["settleHoldSteps"]) == (200, 0.25, 0, 10)
+    p = transient_parameters(periodic_config(transient_settle_step=0.3, transient_settle_hold_periods=1), vz, period)
+    assert p["settleHoldSteps"] == 5   # ceil(1.25 / 0.3)
+
+
 def test_a_run_that_did_not_become_periodic_is_refused(periodic_run, tmp_path):
     cfg, out, s, vz = periodic_run
     params = fem_parameters(cfg, tmp_path / "inlet_velocity.txt")

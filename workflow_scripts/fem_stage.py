@@ -117,7 +117,8 @@ def fem_parameters(cfg: Mapping, inlet_file: str | Path) -> dict:
         # steady mode records the spun-up state itself; only a recorded run settles first (issue #9)
         "nSettleMax": 0 if mode == "steady" else int(_get(tcfg, "settle_max_steps", 2000)),
         "dtSettle": step,          # a steady feed settles at the recorded step and must settle
-        "settleRequired": 1,       # (transient_parameters changes both for a periodic feed)
+        "settleRequired": 1,       # (transient_parameters changes these for a periodic feed)
+        "settleHoldSteps": 1,      # consecutive steps that must meet the criteria
         # transient periods (periodic feed, mode periodic): set by transient_parameters from the feed
         "nTransientMax": 0,
         "stepsPerPeriod": 1,
@@ -174,7 +175,9 @@ def transient_parameters(cfg: Mapping, vz: np.ndarray, period: float) -> dict:
     return {"nTransientMax": int(_get(tcfg, "max_transient_periods", 30)), "stepsPerPeriod": n,
             # optional long-step pass under the period-mean feed first (freefem/settle_mean_feed.idp)
             "nSettleMax": int(_get(tcfg, "transient_settle_max_steps", 200)) if settle_step > 0 else 0,
-            "dtSettle": settle_step if settle_step > 0 else step, "settleRequired": 0}
+            "dtSettle": settle_step if settle_step > 0 else step, "settleRequired": 0,
+            "settleHoldSteps": max(1, math.ceil(float(_get(tcfg, "transient_settle_hold_periods", 2.0)) * t_s
+                                                / (settle_step if settle_step > 0 else step) - 1e-9))}
 
 
 def material_parameters(cfg: Mapping) -> dict:
