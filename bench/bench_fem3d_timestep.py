@@ -35,7 +35,13 @@ at the gap on this coarse mesh, the feed zone smoothing the +-50 % lobe) is not:
 time error is ~17 % at T/25. Most of the transient periods wear off the excursion that follows the
 switch from the pseudo-time spin-up to physical time (with the uniform feed too: the gap density
 falls 4-6 % within ~2 s and comes back over ~10 s; smaller at dt 0.25 s, i.e. first order in dt), so
-they are physics of the model's slow feed zone, not solver trouble. Before the cap the same runs
+they are physics of the model's slow feed zone, not solver trouble. A settling pass first
+(--settle-step 0.25: 93 steps under the mean feed, then still 10 periods at T/25, 867 s shared)
+does not shorten them here: the lobe's onset itself excites the feed zone (gap density -2 % in
+the first 3 periods). Its record differs from the run without it by -0.3 % in the period-mean
+gap density (0.56731), -0.8 % in the peak pressure and -1.1 % in the roll force, with both runs
+inside the periodic criterion (mass imbalance 0.19 / 0.13 %): that is the criterion's own error
+band on this slow feed zone, larger than the time-step error above. Before the cap the same runs
 took 13 / 17 periods and were recorded at 0.95 / 0.92 % mass imbalance, 1 % below this gap density:
 still recovering, yet inside the 1 % mass tolerance of fem.time.record_mass_tolerance.
 """

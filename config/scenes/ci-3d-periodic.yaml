@@ -3,6 +3,13 @@
 # screw periods until the gap series repeats, one recorded screw period (the snake pattern). An overlay
 # on ci and ci-3d:
 #   snakemake --configfile config/scenes/ci.yaml config/scenes/ci-3d.yaml config/scenes/ci-3d-periodic.yaml --cores 2
+# Measured (2026-12-14, 2-core VM, beside the CI suite and make demo): 27 min 19 s end to end (DEM
+# 83 s, FEM 25 min 45 s): 46 spin-up steps, 59 settling steps (14.75 s), periodic after 4 transient
+# periods (cycle change density 5e-4, pressure 5.1e-3, mass 0.21 %), recorded period: mass in = out
+# to 0.17 %, period-mean gap density 0.7220 (balance 0.7336), width mean 0.698 ... 0.746 over the
+# period, 13 Picard maps per step, no step above the tolerance. The DEM + bridge regenerate the
+# ci-3d inlet fixture byte for byte. One recorded period is too short for the ribbon's spectral
+# period (ribbon_summary.json says so): set fem.time.screw_periods 2 or more for that.
 scene: ci-3d-periodic
 fem:
   time:
