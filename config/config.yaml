@@ -177,6 +177,10 @@ regrid:
   # nearest_valid keeps the DEM inflow rate near the walls (no artificial wall no-slip); the sidecar
   # inlet_velocity_dem.json reports how many nodes each rule touched.
   outside_policy: nearest_valid  # nearest_valid | zero
+  # CG nodes whose solid fraction is below this are masked too (then follow outside_policy). 0 = the
+  # paper's rule (only nodes with no particle within D are undefined). Why and when to raise it:
+  # workflow_scripts/bridge_regrid.source_mask.
+  min_solid_fraction: 0.0
 
 # ----------------------------------------------------------------------------------------------
 # FEM compaction (DESIGN §6).

@@ -236,6 +236,7 @@ properties:
     additionalProperties: false
     properties:
       outside_policy: {enum: [nearest_valid, zero], description: "FEM inlet nodes outside the CG node rectangle and masked CG nodes: nearest_valid = clamp onto the rectangle and fill masked nodes from the nearest defined node; zero = 0 m/s there"}
+      min_solid_fraction: {type: number, minimum: 0, exclusiveMaximum: 1, description: "CG nodes with a solid fraction below this count as masked (a loose free-surface fringe); 0 = only nodes with no particle within D"}
 
   fem:
     type: object

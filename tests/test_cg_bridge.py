@@ -325,3 +325,37 @@ def test_slab_thinner_than_the_kernel_is_refused(tmp_path):
     with pytest.raises(ValueError, match="needs every particle"):
         bridge_coarse_grain.coarse_grain_stream(cfg, dem / "slab", dem / "run.json",
                                                 {"t_record_start": 0.0, "t_record_end": 0.5})
+
+
+def _fringe_field(n=21, side=0.04, y_fringe=0.01):
+    """CG grid with dense powder (solid fraction 0.4, v_z 1 cm/s) below y_fringe and a loose, fast
+    fringe (solid fraction 0.03, v_z 10 cm/s) above it, as at the free surface of the demo feed."""
+    x = y = np.linspace(-side / 2, side / 2, n)
+    loose = np.broadcast_to(y[:, None] >= y_fringe, (n, n))
+    avg = {"x": x, "y": y, "mask": np.zeros((1, n, n), bool),
+           "solid_fraction": np.where(loose, 0.03, 0.4)[None],
+           "velocity_z": np.where(loose, 0.10, 0.01)[None]}
+    return avg, loose
+
+
+def test_min_solid_fraction_zero_keeps_the_cg_mask():
+    avg, _ = _fringe_field()
+    avg["mask"][0, 0, :3] = True
+    assert np.array_equal(bridge_regrid.source_mask(avg, 0.0), avg["mask"])
+
+
+def test_min_solid_fraction_masks_a_loose_fringe():
+    """With the threshold the loose fringe follows the outside policy: nearest_valid fills it from
+    the dense powder (1 cm/s everywhere; Keys reproduces a constant exactly), so a target in or above
+    the fringe no longer sees the 10 cm/s of a few loose particles."""
+    from workflow_scripts.keys import regrid
+
+    avg, loose = _fringe_field()
+    mask = bridge_regrid.source_mask(avg, 0.15)
+    assert np.array_equal(mask[0], loose)
+    targets = np.array([[0.0, 0.015], [0.012, 0.03], [-0.01, -0.01]])   # fringe, above the square, dense
+    filled, info = regrid(avg["velocity_z"], mask, avg["x"], avg["y"], targets, "nearest_valid")
+    np.testing.assert_allclose(filled[0], 0.01, rtol=0, atol=1e-12)
+    assert info["masked_source_nodes"] == [int(loose.sum())]
+    raw, _ = regrid(avg["velocity_z"], avg["mask"], avg["x"], avg["y"], targets, "nearest_valid")
+    assert raw[0, 0] > 0.09 and raw[0, 1] > 0.09

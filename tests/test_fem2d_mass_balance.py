@@ -43,6 +43,28 @@ def test_gap_density_formula_3d_uses_roll_width():
     assert out["gap_density_required"] == pytest.approx(expected, rel=1e-12)
 
 
+@pytest.mark.parametrize("dimension", [2, 3])
+def test_feed_to_roll_speed_of_a_uniform_feed_is_its_speed_over_omega_r(dimension):
+    # a uniform inlet speed U over the whole inlet: the flow-weighted mean speed is U itself, so the
+    # ratio is U / (omega R) = 2e-3 / (0.01 pi) at the base 6 rpm and 10 cm rolls
+    mesh = {"inlet_nx": 5, "inlet_ny": 7} if dimension == 3 else {"inlet_ny": 21}
+    cfg = load_config({"fem": {"dimension": dimension, "mesh": mesh}})
+    nodes = fem_inlet_nodes(cfg)
+    times, vz = uniform_feed(nodes, 2e-3)
+    out = check_feed(cfg, nodes, times, vz, 1.25)
+    assert out["feed_to_roll_speed"] == pytest.approx(2e-3 / (0.01 * math.pi), rel=1e-12)
+
+
+def test_overfeed_hint_only_for_a_spinup_that_did_not_settle_after_rejections():
+    from workflow_scripts.fem3d_stage import overfeed_hint
+
+    balance = {"feed_to_roll_speed": 0.0762}
+    assert overfeed_hint({"spinup_converged": True, "spinup_rejected_steps": 9}, balance) == ""
+    assert overfeed_hint({"spinup_converged": False, "spinup_rejected_steps": 0}, balance) == ""
+    hint = overfeed_hint({"spinup_converged": False, "spinup_rejected_steps": 9}, balance)
+    assert "9 density steps" in hint and "0.076" in hint and "operation.roll_rpm" in hint
+
+
 def test_feed_the_rolls_cannot_take_is_refused_with_numbers():
     cfg = cfg2d()
     nodes = fem_inlet_nodes(cfg)

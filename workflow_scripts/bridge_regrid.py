@@ -29,15 +29,31 @@ from workflow_scripts.inlet import fem_inlet_nodes, inlet_flow_rate, plane_strai
 from workflow_scripts.keys import regrid, regrid_metadata
 
 
+def source_mask(avg: dict, min_solid_fraction: float) -> np.ndarray:
+    """CG nodes the regrid treats as undefined (n_phases, ny, nx): the CG mask (no particle within D)
+    and, if ``min_solid_fraction`` > 0, nodes whose CG solid fraction is below it.
+
+    Why the threshold (``regrid.min_solid_fraction``): at a free surface the CG velocity ⟨p_z⟩/⟨ρ⟩
+    is the mean of a few loose, fast particles. It carries little solid flux in the DEM, but the FEM
+    imposes it on bulk powder at the inlet relative density, so a loose fringe becomes a jet. Masked
+    nodes then follow ``regrid.outside_policy`` like the empty ones.
+    """
+    mask = np.asarray(avg["mask"], bool)
+    if min_solid_fraction > 0.0:
+        mask = mask | (np.asarray(avg["solid_fraction"], float) < min_solid_fraction)
+    return mask
+
+
 def regrid_inlet(cfg: Mapping, avg: dict, meta: dict, steady: Mapping | None = None):
     """(nodes, phase times, v_z (n_phases, n_nodes), period, metadata) for the inlet file."""
     policy = cfg["regrid"]["outside_policy"]
     dim = int(cfg["fem"]["dimension"])
     nodes = fem_inlet_nodes(cfg)
     vz_cg = avg["velocity"][:, 2]
+    mask = source_mask(avg, float(cfg["regrid"].get("min_solid_fraction", 0.0)))
     # plane strain: regrid onto the 3-D inlet grid, then the flow per roll width across x
     # (inlet.plane_strain_inlet_velocity: the 2-D gap then obeys the 3-D mass balance)
-    vz, info = regrid(vz_cg, avg["mask"], avg["x"], avg["y"], fem_inlet_nodes(cfg, dimension=3), policy)
+    vz, info = regrid(vz_cg, mask, avg["x"], avg["y"], fem_inlet_nodes(cfg, dimension=3), policy)
     if dim == 2:
         vz = plane_strain_inlet_velocity(vz, cfg)
     period = float(meta["period"])
@@ -45,6 +61,8 @@ def regrid_inlet(cfg: Mapping, avg: dict, meta: dict, steady: Mapping | None = N
     masked = info.pop("masked_source_nodes")
     md = {"source": "dem", **regrid_metadata(policy), **info,
           "masked_source_nodes_max": int(max(masked)),
+          "min_solid_fraction": float(cfg["regrid"].get("min_solid_fraction", 0.0)),
+          "sparse_source_nodes_max": int((mask & ~np.asarray(avg["mask"], bool)).sum(axis=(1, 2)).max()),
           "phase_sampling": meta.get("phase_sampling"), "turns": meta.get("turns"),
           "t_record_start": meta.get("t_record_start"), "cg_width": meta.get("cg_width"),
           "screw_angle_at_phase_zero": meta.get("screw_angle_at_phase_zero"),
@@ -77,14 +95,17 @@ def plot_fig13(avg: dict, nodes: np.ndarray, vz: np.ndarray, cfg: Mapping, path)
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    cg = np.ma.masked_invalid(avg["velocity"][0, 2] * 100)
+    mask = source_mask(avg, float(cfg["regrid"].get("min_solid_fraction", 0.0)))
+    cg = np.ma.masked_array(avg["velocity"][0, 2] * 100, mask=mask[0] | ~np.isfinite(avg["velocity"][0, 2]))
     both = np.concatenate([cg.compressed(), vz[0] * 100])
     lo, hi = float(both.min()), float(both.max())
     if hi - lo < 1e-6 * max(abs(hi), abs(lo), 1e-12):      # a uniform field: show it as one colour
         lo, hi = lo - 0.01 * abs(lo) - 1e-9, hi + 0.01 * abs(hi) + 1e-9
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), dpi=120, layout="constrained")
     im = axes[0].pcolormesh(avg["x"] * 100, avg["y"] * 100, cg, shading="nearest", vmin=lo, vmax=hi)
-    axes[0].set_title("a) CG ⟨v_z⟩, t* = 0 (masked: blank)", fontsize=10)
+    axes[0].set_title("a) CG ⟨v_z⟩, t* = 0 (masked: blank)" if not float(cfg["regrid"].get("min_solid_fraction", 0.0))
+                      else f"a) CG ⟨v_z⟩, t* = 0 (masked or solid fraction < {cfg['regrid']['min_solid_fraction']:g}: blank)",
+                      fontsize=10)
     if int(cfg["fem"]["dimension"]) == 3:
         nx, ny = int(cfg["fem"]["mesh"]["inlet_nx"]), int(cfg["fem"]["mesh"]["inlet_ny"])
         axes[1].pcolormesh(nodes[:nx, 0] * 100, nodes[::nx, 1] * 100, vz[0].reshape(ny, nx) * 100,

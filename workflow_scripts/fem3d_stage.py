@@ -249,8 +249,33 @@ def run_fem3d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
         shutil.rmtree(vtk_out)
     shutil.copytree(run_dir / "vtk", vtk_out)
     if require_steady:
-        check_recorded_run(cfg, summary, params, vz, run_dir, label="3-D FEM")
+        try:
+            check_recorded_run(cfg, summary, params, vz, run_dir, label="3-D FEM")
+        except FemError as exc:
+            raise FemError(f"{exc}{overfeed_hint(summary, balance)}") from None
     return summary
+
+
+# Measured (session 7, 5 x 7 x 8 mesh, uniform feed, 3.5 mm gap, cheek friction 0.4, README "3-D
+# feed limit"): the spin-up settles at a mean inlet speed / roll surface speed of 0.065 (48 steps) and
+# below; at 0.071 and 0.076 a feed-zone cell at the taper / cheek-plate junction keeps reaching
+# rho = 1, density steps are rejected and the gap state limit-cycles. Frictionless cheek plates
+# settle at 0.076 (38 steps).
+FEED_TO_ROLL_SPEED_MEASURED = {"settles": 0.065, "limit_cycles": 0.071}
+
+
+def overfeed_hint(summary: Mapping, balance: Mapping) -> str:
+    """Extra text for a 3-D spin-up that did not settle after rejected density steps: the feed may
+    be more than the rolls draw through the tapered chamber against the cheek-plate friction."""
+    ratio = balance.get("feed_to_roll_speed")
+    if summary.get("spinup_converged", True) or not summary.get("spinup_rejected_steps") or ratio is None:
+        return ""
+    lim = FEED_TO_ROLL_SPEED_MEASURED
+    return (f" The spin-up rejected {summary['spinup_rejected_steps']} density steps (a cell would leave "
+            f"(0, 1)) at a mean inlet speed / roll surface speed of {ratio:.3f}; on the 3-D tapered "
+            f"chamber with fem.friction_cheek 0.4 the spin-up settled up to {lim['settles']} and "
+            f"limit-cycled from {lim['limit_cycles']} (README, 3-D feed limit): raise operation.roll_rpm "
+            f"(and lower geometry.rolls.gap to keep the gap density) or lower the feed.")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -279,6 +279,7 @@ def solver_record(info: Mapping, rec: pd.DataFrame, spin: pd.DataFrame, wall_sec
         "spinup_steps": int(info["spinup_steps"]),
         "spinup_converged": bool(info["spinup_converged"]),
         "spinup_mass_imbalance": float(info["spinup_imbalance"]),
+        "spinup_rejected_steps": int(info.get("spinup_rejected_steps", 0)),   # density steps retried shorter
         "settle_steps": int(info.get("settle_steps", 0)),   # 2-D recorded runs: physical-time settling
         "settle_time_s": float(info.get("settle_time", 0.0)),
         # transient periods (periodic feed, mode periodic): screw periods run before the record, whether

@@ -99,6 +99,13 @@ def gap_density_required(rho_in: float, inflow_rate: np.ndarray | float, exit_sp
     return float(out) if np.ndim(out) == 0 else out
 
 
+def inlet_area(cfg: Mapping, dimension: int) -> float:
+    """Area of the FEM inlet at z1 [m^2] (3-D: the chamber's square section w x w; plane strain: its
+    height w, per m of width)."""
+    side = float(cfg["geometry"]["chamber"]["side"])
+    return side * side if int(dimension) == 3 else side
+
+
 def physical_time_step(cfg: Mapping) -> float | None:
     """fem.time.step [s] when the FEM steps through the feed's phases in physical time (compaction
     model fem, mode periodic), else None (mode steady runs only the period-mean feed; the analytical
@@ -145,6 +152,9 @@ def check_feed(cfg: Mapping, nodes: np.ndarray, times: np.ndarray, vz: np.ndarra
         "gap_density_required": rho_gap,
         "gap_density_required_min_phase": float(np.min(rho_phase)),
         "gap_density_required_max_phase": float(np.max(rho_phase)),
+        # mean inlet speed over the roll surface speed: what the rolls must draw by friction
+        # (fem3d_stage.FEED_TO_ROLL_SPEED_MEASURED for the 3-D limit measured on it)
+        "feed_to_roll_speed": q_mean / (inlet_area(cfg, dim) * v_exit),
     }
     if time_step is not None and len(q_phase) > 1:
         q_sampled = sampled_period_mean(q_phase, times, period, float(time_step))

@@ -1,41 +1,41 @@
-# Scene `demo`: the README default. DEM-fed FEM, sized for <= 15 min on 2 cores.
-# FEM: plane strain (fem.dimension 2) until the 3-D solver lands (issue #6).
+# Scene `demo`: the README default. DEM-fed 3-D FEM (freefem/compaction3d, issue #6), sized for
+# <= 15 min on 2 cores. Plane strain on the same chain: overlay config/scenes/demo-2d.yaml.
 scene: demo
 feed:
   source: dem
 compaction:
   model: fem
 fem:
-  dimension: 2
-  # 21 x 24 (4.8k velocity DOFs; ci runs the 11 x 16 CI mesh) in steady mode: the period-mean DEM
-  # feed (a recorded physical-time run first settles for ~1000 steps, and the dilated feed zone
-  # absorbs most of the screw's pulsation; README status, issue #6).
-  mesh: {inlet_ny: 21, n_axial: 24}
-  # spin-up tolerance 0.005 (base 1e-3), measured on this scene's DEM feed (gap 3.5 mm, 30 rpm): one
-  # cell keeps oscillating (max|drho/dt| g / (omega R) ~0.01 at 21 x 24, a local limit cycle), so the
-  # base test may not pass in 300 steps. With 0.005 (2026-12-13, loaded VM) the spin-up ends at step
-  # 225 (205 s, 19 Picard maps per step): mass in = out to 0.11 %, gap density 0.638 against the
-  # balance's 0.644. (0.02 stopped at 1.25 % imbalance, above fem.time.record_mass_tolerance, which
-  # steady mode now refuses in the config check.)
-  # Re-measured with the symmetric L D L^T momentum solve (session 4, loaded VM): 91 spin-up steps,
-  # 92 s, the same state (gap density 0.6376, gap pressure 24.0 MPa, roll force 217 kN/m).
-  time: {mode: steady, screw_periods: 1, spinup_max_steps: 300, spinup_tolerance: 0.005}
-  solver: {tolerance: 1.0e-4, max_iterations: 40}
+  dimension: 3
+  # the coarsest 3-D mesh, as ci-3d: 5 x 7 inlet nodes, 2 wall layers + 8 graded roll-arc layers,
+  # 1200 tetrahedra, P2 velocity (6651 DOFs). Measured on this scene's DEM feed (2026-12-14, 2-core
+  # VM beside another FreeFEM run): 43 spin-up steps, 55 s, 129 linear solves + 204 frozen maps; gap
+  # density 0.5528 against the balance's 0.5520, mass in = out to 0.08 %. The 7 x 10 x 12 mesh
+  # (20.5k DOFs) needs > 80 spin-up steps and > 12 min on this feed (README status), over the
+  # issue's 5 min FEM budget.
+  mesh: {inlet_nx: 5, inlet_ny: 7, n_axial: 8, velocity_element_3d: P2}
+  # steady mode: the steady state under the period-mean DEM feed (a 3-D periodic record costs ~5 min
+  # per screw period at this size: scene ci-3d-periodic). Spin-up settings as ci-3d.
+  time: {mode: steady, screw_periods: 1, spinup_max_steps: 300, spinup_cfl: 1.0, spinup_step: 8.0}
+  solver: {tolerance: 1.0e-4, max_iterations: 40, slip_regularization: 1.0e-2}
+  output: {vtk_every: 1}
 
 # ---- DEM (owner: DEM stage). The ci particles (r_P = 2.0 mm, E = 8e6 Pa; see ci.yaml for why the
 # barrel and gap are widened; gap 1.0 cm here) with a 4-pitch screw, 1.2 s of transient and 4
 # recorded turns (DEM to 6.25 s: steady by ~1.7 s, so the bridge records 3 whole turns from 2.5 s).
 operation:
-  roll_rpm: 30           # rpm, see geometry.rolls.gap below (the DEM rolls turn at it too)
+  roll_rpm: 40           # rpm, see geometry.rolls.gap below (the DEM rolls turn at it too)
 geometry:
   screw: {length: 0.078}
   casing: {radius: 0.0223}
-  # DECISION (FEM regime): the coarse DEM delivers ~5x the paper's flow per roll width, and more with
-  # faster rolls (demo at 30 rpm: 1.18e-3 m^2/s per roll width, against 7.0e-4 at 6 rpm: the rolls
-  # draw from the chamber). At the 10 mm DEM gap with 6 rpm rolls the FEM did not converge (issue #9);
-  # at 3.5 mm and 30 rpm the a-priori balance asks rho_gap 0.64 and the spin-up settles (see
-  # fem.time.spinup_tolerance above).
-  rolls: {gap: 0.0035}
+  # DECISION (FEM regime): the coarse DEM delivers ~5x the paper's flow per roll width (issue #9), so
+  # the rolls turn faster than the paper's 6 rpm and the gap is wider than its 2 mm. 40 rpm, not the
+  # 30 rpm of the plane-strain demo (before 2026-12-14): at 30 rpm the mean inlet speed is 0.080 of
+  # the roll surface speed, and the 3-D spin-up limit-cycles above ~0.07 (a feed-zone cell at the
+  # taper / cheek-plate junction keeps reaching rho = 1; README "3-D feed limit"). At 40 rpm the DEM
+  # delivers about the same flow (6.37e-6 against 6.44e-6 m^3/s of solid at z1), the ratio is 0.055,
+  # and the 3 mm gap asks rho_gap 0.55 (a-priori balance).
+  rolls: {gap: 0.003}
   hopper: {z_start: 0.004, length: 0.025, height: 0.045}
   mesh: {flight_segments_per_turn: 20}
 dem:
@@ -60,4 +60,5 @@ dem:
 # Bridge review: recording starts on the next whole T_S after the steady time (DESIGN §3). The DEM
 # records [1.25, 6.25] s; averaging 3 turns needs steady by 2.5 s. DEM stage, measured (2026-12-13,
 # paper rules, tolerance 0.10): steady at 2.11 s, recording [2.5, 6.25] s, S <= 0.09 over the last hold.
+# With the rolls at 40 rpm (2026-12-14): steady at 1.88 s, S <= 0.10 over the last hold, DEM 382 s.
 coarse_graining: {side: 0.045, turns: 3}

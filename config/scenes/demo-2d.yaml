@@ -1,0 +1,17 @@
+# Scene `demo-2d`: the demo chain (its DEM, bridge and feed) with the plane-strain FEM
+# (freefem/plane_strain) instead of 3-D. An overlay on the demo scene:
+#   snakemake --configfile config/scenes/demo.yaml config/scenes/demo-2d.yaml --cores 2
+# (its own results/demo-2d folder, so the DEM runs again there).
+scene: demo-2d
+fem:
+  dimension: 2
+  # 21 x 24 (4.8k velocity DOFs; the 3-D feed is integrated across x on 20 inlet columns, the base
+  # value), the spin-up settings of the plane-strain solver (config.yaml)
+  mesh: {inlet_nx: 20, inlet_ny: 21, n_axial: 24}
+  # spin-up tolerance 0.005 (base 1e-3): on the demo feeds one cell keeps oscillating at 21 x 24
+  # (max|drho/dt| g / (omega R) ~0.01, a local limit cycle), so the base test may not pass in 300
+  # steps. Measured on the demo DEM feed (rolls 40 rpm, gap 3 mm; 2026-12-14, beside a 3-D run):
+  # 173 spin-up steps, 67 s, mass in = out to 0.50 %, gap density 0.5458 against the balance's
+  # 0.5483 (the 3-D demo: 0.5528 / 0.5520).
+  time: {mode: steady, screw_periods: 1, spinup_max_steps: 300, spinup_tolerance: 0.005, spinup_cfl: 0.5, spinup_step: 2.0}
+  solver: {tolerance: 1.0e-4, max_iterations: 40, slip_regularization: 1.0e-3}
