@@ -83,6 +83,10 @@ tolerance, no order). The peak pressure changes by +10 % then -0.8 %. The gap pr
 -3.8 MPa: observed order -3.0) and the roll force (-3.4 %, then -4.1 %: order -0.35) do not converge
 on these meshes, as without cheek friction: the free-outlet section mean of the associated cap flow
 keeps falling with refinement (2-D: config/config.yaml fem.cap_flow_rule). Open: that trend.
+The oscillating sequences, by Celik et al. 2008's apparent order for s = -1
+(workflow_scripts.convergence.apparent_order, cell-size ratios 1.5 / 1.507): gap density 4.3, peak
+pressure 5.3, i.e. the oscillation shrinks by 5.8x (density) and 8.7x (peak) per refinement; the
+monotone ones: gap pressure -3.0, roll force -0.32 (growing differences).
 """
 import argparse
 import json
@@ -94,7 +98,7 @@ from pathlib import Path
 import pandas as pd
 
 from workflow_scripts.config import load_config
-from workflow_scripts.convergence import observed_order
+from workflow_scripts.convergence import apparent_order, observed_order
 from workflow_scripts.fem3d_stage import run_fem3d
 from workflow_scripts.inlet import make_feed, write_inlet_velocity
 from workflow_scripts.validation import validate_config
@@ -209,7 +213,12 @@ def main(argv=None) -> int:
         print(f"refinement ratios {r12:.4f}, {r23:.4f}")
         for key in ("gap_pressure_Pa", "peak_pressure_Pa", "gap_density", "roll_force_N"):
             p, lim = observed_order(*table[key].iloc[-3:], ratio=r12, ratio23=r23)
-            print(f"{key}: observed order {p:.2f}, Richardson limit {lim:.6g}")
+            pa, kind = apparent_order(*table[key].iloc[-3:], ratio=r12, ratio23=r23)
+            if kind == "monotone":
+                print(f"{key}: observed order {p:.2f}, Richardson limit {lim:.6g}")
+            else:   # Celik 2008: report the oscillation's apparent order, flagged, with no limit
+                print(f"{key}: {kind}, apparent order {pa:.2f} (Celik 2008; no Richardson limit), "
+                      f"last change {abs(table[key].iloc[-1] - table[key].iloc[-2]):.3g}")
     else:
         print("observed order not reported: not every level reached a converged steady state")
     print(table.to_string(index=False))

@@ -7,9 +7,11 @@ segments), which CI runs.
 """
 import math
 
+import numpy as np
+
 import pytest
 
-from workflow_scripts.convergence import observed_order
+from workflow_scripts.convergence import apparent_order, observed_order
 
 
 @pytest.mark.parametrize("order", [1.0, 1.5, 2.0])
@@ -42,3 +44,17 @@ def test_observed_order_with_unequal_refinement_ratios(order, ratios):
     assert p == pytest.approx(order, rel=1e-9)
     assert lim == pytest.approx(limit, rel=1e-9)
     assert observed_order(*f[:2], f[2], ratio=r12, ratio23=r12)[0] != pytest.approx(order, rel=1e-3)
+
+
+@pytest.mark.parametrize("r12, r23", [(2.0, 2.0), (1.5, 1.507)])
+def test_apparent_order_of_an_oscillating_power_law(r12, r23):
+    # f_i = L + C (-1)^i h_i^p on h = 1, 1/r12, 1/(r12 r23): Celik's s = -1 formula returns p exactly
+    h = np.array([1.0, 1.0 / r12, 1.0 / (r12 * r23)])
+    f = 0.57 + 0.01 * np.array([-1.0, 1.0, -1.0]) * h ** 2.0
+    p, kind = apparent_order(*f, ratio=r12, ratio23=r23)
+    assert kind == "oscillatory" and p == pytest.approx(2.0, rel=1e-9)
+    # a monotone power law gives observed_order's p
+    g = 0.57 + 0.01 * h ** 1.5
+    p, kind = apparent_order(*g, ratio=r12, ratio23=r23)
+    assert kind == "monotone" and p == pytest.approx(observed_order(*g, ratio=r12, ratio23=r23)[0], rel=1e-9)
+    assert p == pytest.approx(1.5, rel=1e-9)

@@ -36,3 +36,32 @@ def observed_order(f1: float, f2: float, f3: float, ratio: float = 2.0,
             lo = mid
     p = 0.5 * (lo + hi)
     return p, f3 - d23 / (r23 ** p - 1.0)
+
+
+def apparent_order(f1: float, f2: float, f3: float, ratio: float = 2.0,
+                   ratio23: float | None = None) -> tuple[float, str]:
+    """(apparent order p, "monotone" | "oscillatory" | "stalled") from values on three meshes,
+    coarse to fine.
+
+    Celik et al. 2008 (J. Fluids Eng. 130, 078001, Eqs. 3a-3c), s = sign((f1 - f2) / (f2 - f3)):
+    p = (ln|(f1 - f2) / (f2 - f3)| + q(p)) / ln r23,  q(p) = ln((r23^p - s) / (r12^p - s)).
+    For s = +1 this is :func:`observed_order`'s p. For s = -1 it is the p of the alternating model
+    f_i = f_lim + C (-1)^i h_i^p, i.e. how fast the oscillation shrinks (solved by fixed-point
+    iteration; q changes slowly with p). Celik reports it with the flag: an oscillating sequence has
+    no Richardson limit and its p is not an asymptotic rate. p < 0: the differences grow.
+    """
+    d12, d23 = f1 - f2, f2 - f3
+    if d12 == 0 or d23 == 0:
+        return float("nan"), "stalled"
+    if d12 / d23 > 0:
+        return observed_order(f1, f2, f3, ratio, ratio23)[0], "monotone"
+    r12 = float(ratio)
+    r23 = float(ratio) if ratio23 is None else float(ratio23)
+    base = math.log(abs(d12 / d23))
+    p = base / math.log(r23)
+    for _ in range(500):
+        new = (base + math.log((r23 ** p + 1.0) / (r12 ** p + 1.0))) / math.log(r23)
+        if abs(new - p) < 1e-13:
+            return new, "oscillatory"
+        p = new
+    return float("nan"), "oscillatory"
