@@ -10,9 +10,11 @@ fem:
   # the coarsest 3-D mesh, as ci-3d: 5 x 7 inlet nodes, 2 wall layers + 8 graded roll-arc layers,
   # 1200 tetrahedra, P2 velocity (6651 DOFs). Measured on this scene's DEM feed (2026-12-14, 2-core
   # VM beside another FreeFEM run): 43 spin-up steps, 55 s, 129 linear solves + 204 frozen maps; gap
-  # density 0.5528 against the balance's 0.5520, mass in = out to 0.08 %. The 7 x 10 x 12 mesh
-  # (20.5k DOFs) needs > 80 spin-up steps and > 12 min on this feed (README status), over the
-  # issue's 5 min FEM budget.
+  # density 0.5528 against the balance's 0.5520, mass in = out to 0.08 %. On 7 x 10 x 12 (20.5k
+  # DOFs) this feed does not settle: after ~110 spin-up steps (~7 min) a cell at the taper /
+  # cheek-plate junction keeps reaching rho = 1 (README "3-D feed limit"). The 5 x 7 inlet samples
+  # the CG field coarsely: its inflow is 2.7 % above the 7 x 10 inlet's and 3.5 % above a 20 x 21
+  # sampling (demo-2d's), a bridge resolution error the gap density inherits.
   mesh: {inlet_nx: 5, inlet_ny: 7, n_axial: 8, velocity_element_3d: P2}
   # steady mode: the steady state under the period-mean DEM feed (a 3-D periodic record costs ~5 min
   # per screw period at this size: scene ci-3d-periodic). Spin-up settings as ci-3d.
