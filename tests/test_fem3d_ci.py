@@ -6,9 +6,10 @@ the command that remakes it with LIGGGHTS). The rules fem_mass_balance -> fem_so
 ribbon run through Snakemake on it (tests/rule_harness.py), with the scene's own settings: the
 coarsest 3-D mesh (1200 tetrahedra, P2, 6651 velocity DOFs), fem.time.mode steady.
 
-Measured (2026-12-13, 2-core VM beside one other FreeFEM run; wall-friction cap of forms.idp):
-46 spin-up steps, 56 s; mass in = out to 0.07 %, gap density 0.7187 against the balance's 0.7336
-(-2.0 %), gap pressure 41.7 MPa, roll force 13.1 kN.
+Measured (2026-12-14, 2-core VM beside two other FreeFEM runs; wall-friction cap at the mean stress,
+forms.idp): 66 spin-up steps, 73 s; mass in = out to 0.09 %, gap density 0.7186 against the balance's
+0.7336 (-2.0 %), gap pressure 41.8 MPa, roll force 13.0 kN. (With the session-5 cap p + 2/3 q_yield:
+46 steps, 56 s beside one run, the same state to 2.5e-4 in density.)
 """
 import json
 import math

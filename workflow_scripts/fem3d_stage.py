@@ -256,12 +256,12 @@ def run_fem3d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
     return summary
 
 
-# Measured (session 7, 5 x 7 x 8 mesh, uniform feed, 3.5 mm gap, cheek friction 0.4, README "3-D
-# feed limit"): the spin-up settles at a mean inlet speed / roll surface speed of 0.065 (48 steps) and
-# below; at 0.071 and 0.076 a feed-zone cell at the taper / cheek-plate junction keeps reaching
-# rho = 1, density steps are rejected and the gap state limit-cycles. Frictionless cheek plates
-# settle at 0.076 (38 steps).
-FEED_TO_ROLL_SPEED_MEASURED = {"settles": 0.065, "limit_cycles": 0.071}
+# Measured (session 7, 5 x 7 x 8 mesh, cheek friction 0.4, wall-friction cap at the mean stress,
+# README "3-D feed limit"): the spin-up settles at a mean inlet speed / roll surface speed of 0.076
+# (uniform feed, 86 steps); at 0.080 (the demo DEM feed at 30 rpm) a feed-zone cell at the taper /
+# cheek-plate junction keeps reaching rho = 1, density steps are rejected and the gap state
+# limit-cycles. Frictionless cheek plates settle at 0.076 in 38 steps.
+FEED_TO_ROLL_SPEED_MEASURED = {"settles": 0.076, "limit_cycles": 0.080}
 
 
 def overfeed_hint(summary: Mapping, balance: Mapping) -> str:
@@ -272,7 +272,7 @@ def overfeed_hint(summary: Mapping, balance: Mapping) -> str:
         return ""
     lim = FEED_TO_ROLL_SPEED_MEASURED
     return (f" The spin-up rejected {summary['spinup_rejected_steps']} density steps (a cell would leave "
-            f"(0, 1)) at a mean inlet speed / roll surface speed of {ratio:.3f}; on the 3-D tapered "
+            f"(0, 1)) at a mean inlet speed / roll surface speed of {ratio:.3f}; on the 5 x 7 x 8 tapered "
             f"chamber with fem.friction_cheek 0.4 the spin-up settled up to {lim['settles']} and "
             f"limit-cycled from {lim['limit_cycles']} (README, 3-D feed limit): raise operation.roll_rpm "
             f"(and lower geometry.rolls.gap to keep the gap density) or lower the feed.")

@@ -3,6 +3,8 @@
 # screw periods until the gap series repeats, two recorded screw periods (the snake pattern). An overlay
 # on ci and ci-3d:
 #   snakemake --configfile config/scenes/ci.yaml config/scenes/ci-3d.yaml config/scenes/ci-3d-periodic.yaml --cores 2
+# Measured with the session-5 wall-friction cap p + 2/3 q_yield (forms.idp; since session 7 the cap
+# is p, which moves the steady ci-3d state by 2.5e-4 in density; not rerun here).
 # Measured (2026-12-14, 2-core VM, each run beside one other): first with one recorded period,
 # 27 min 19 s end to end (DEM 83 s, FEM 25 min 45 s); then this file (two recorded periods), FEM +
 # plots + ribbon rerun in 27 min 24 s. 46 spin-up steps, 59 settling steps (14.75 s), periodic

@@ -15,7 +15,8 @@ fem:
   # 8 s -> 61 steps (with the frozen-matrix Picard and the far-tolerance, config/config.yaml):
   # the same gap density (0.7186) and gap pressure (41.9 MPa). The uniform tapered feed is slower
   # with 8 s (122 steps against 78), so it stays a scene choice. With the cheek-plate friction cap
-  # (freefem/compaction3d/forms.idp): 46 steps, 56 s beside another FreeFEM run.
+  # (freefem/compaction3d/forms.idp): 46 steps, 56 s beside another FreeFEM run; with the cap at the
+  # mean stress (session 7): 66 steps, 73 s beside two other runs, gap density 0.71857 (0.71875).
   time: {mode: steady, screw_periods: 1, spinup_max_steps: 300, spinup_cfl: 1.0, spinup_step: 8.0}
   solver: {tolerance: 1.0e-4, max_iterations: 40, slip_regularization: 1.0e-2}
   output: {vtk_every: 1}
