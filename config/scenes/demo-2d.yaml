@@ -10,8 +10,9 @@ fem:
   mesh: {inlet_nx: 20, inlet_ny: 21, n_axial: 24}
   # spin-up tolerance 0.005 (base 1e-3): on the demo feeds one cell keeps oscillating at 21 x 24
   # (max|drho/dt| g / (omega R) ~0.01, a local limit cycle), so the base test may not pass in 300
-  # steps. Measured on the demo DEM feed (rolls 40 rpm, gap 3 mm; 2026-12-14, beside a 3-D run):
-  # 173 spin-up steps, 67 s, mass in = out to 0.50 %, gap density 0.5458 against the balance's
-  # 0.5483 (the 3-D demo: 0.5528 / 0.5520).
+  # steps. Measured on the demo DEM feed (rolls 40 rpm, gap 3 mm; 2026-12-14, beside a 3-D run;
+  # FEM stage CLI on this scene's regridded inlet): 157 spin-up steps, 73 s, mass in = out to 0.49 %,
+  # gap density 0.5306 against the balance's 0.5332 (the 3-D demo: 0.5529 / 0.5520 on its coarser
+  # 5 x 7 inlet, whose inflow is 3.5 % higher).
   time: {mode: steady, screw_periods: 1, spinup_max_steps: 300, spinup_tolerance: 0.005, spinup_cfl: 0.5, spinup_step: 2.0}
   solver: {tolerance: 1.0e-4, max_iterations: 40, slip_regularization: 1.0e-3}

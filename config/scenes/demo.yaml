@@ -8,13 +8,14 @@ compaction:
 fem:
   dimension: 3
   # the coarsest 3-D mesh, as ci-3d: 5 x 7 inlet nodes, 2 wall layers + 8 graded roll-arc layers,
-  # 1200 tetrahedra, P2 velocity (6651 DOFs). Measured on this scene's DEM feed (2026-12-14, 2-core
-  # VM beside another FreeFEM run): 43 spin-up steps, 55 s, 129 linear solves + 204 frozen maps; gap
-  # density 0.5528 against the balance's 0.5520, mass in = out to 0.08 %. On 7 x 10 x 12 (20.5k
-  # DOFs) this feed does not settle: after ~110 spin-up steps (~7 min) a cell at the taper /
-  # cheek-plate junction keeps reaching rho = 1 (README "3-D feed limit"). The 5 x 7 inlet samples
-  # the CG field coarsely: its inflow is 2.7 % above the 7 x 10 inlet's and 3.5 % above a 20 x 21
-  # sampling (demo-2d's), a bridge resolution error the gap density inherits.
+  # 1200 tetrahedra, P2 velocity (6651 DOFs). Measured on this scene's DEM feed (2026-12-14, fresh
+  # clone, `make demo` beside a 3-D refinement run): 65 spin-up steps, FEM rule 73 s, 177 linear
+  # solves (0.046 s each) + 260 frozen maps; gap density 0.5529 against the balance's 0.5520, mass in
+  # = out to 0.09 %; `make demo` 8 min 6 s in all (DEM 364 s). The 7 x 10 x 12 mesh (20.5k DOFs)
+  # settles too (136 steps, gap density 0.5389, 521 s beside two other runs), over the issue's 5 min
+  # FEM budget. The 5 x 7 inlet samples the CG field coarsely: its inflow is 2.7 % above the 7 x 10
+  # inlet's and 3.5 % above a 20 x 21 sampling (demo-2d's), a bridge resolution error the gap density
+  # inherits.
   mesh: {inlet_nx: 5, inlet_ny: 7, n_axial: 8, velocity_element_3d: P2}
   # steady mode: the steady state under the period-mean DEM feed (a 3-D periodic record costs ~5 min
   # per screw period at this size: scene ci-3d-periodic). Spin-up settings as ci-3d.
@@ -33,9 +34,9 @@ geometry:
   # DECISION (FEM regime): the coarse DEM delivers ~5x the paper's flow per roll width (issue #9), so
   # the rolls turn faster than the paper's 6 rpm and the gap is wider than its 2 mm. 40 rpm, not the
   # 30 rpm of the plane-strain demo (before 2026-12-14): at 30 rpm the mean inlet speed is 0.080 of
-  # the roll surface speed, and the 3-D spin-up limit-cycles above ~0.07 (a feed-zone cell at the
-  # taper / cheek-plate junction keeps reaching rho = 1; README "3-D feed limit"). At 40 rpm the DEM
-  # delivers about the same flow (6.37e-6 against 6.44e-6 m^3/s of solid at z1), the ratio is 0.055,
+  # the roll surface speed, and there the 3-D spin-up limit-cycles (a feed-zone cell at the taper /
+  # cheek-plate junction keeps reaching rho = 1; README "3-D feed limit"). At 40 rpm the DEM
+  # delivers about the same flow (6.37e-6 against 6.44e-6 m^3/s of solid at z1), the ratio is 0.058,
   # and the 3 mm gap asks rho_gap 0.55 (a-priori balance).
   rolls: {gap: 0.003}
   hopper: {z_start: 0.004, length: 0.025, height: 0.045}
