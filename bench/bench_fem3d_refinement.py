@@ -87,6 +87,19 @@ The oscillating sequences, by Celik et al. 2008's apparent order for s = -1
 (workflow_scripts.convergence.apparent_order, cell-size ratios 1.5 / 1.507): gap density 4.3, peak
 pressure 5.3, i.e. the oscillation shrinks by 5.8x (density) and 8.7x (peak) per refinement; the
 monotone ones: gap pressure -3.0, roll force -0.32 (growing differences).
+Since session 7 the cap is the mean stress p (forms.idp DECISION). Rerun (--ratio 1.5, beside
+`make demo` and the CI suite):
+
+  mesh         tetrahedra  velocity DOFs  spin-up steps  wall     gap density  gap pressure  peak      roll force
+  5 x 7 x 8     1200        6651           40               44 s  0.56937      22.70 MPa     26.37 MPa 5507 N
+  7 x 10 x 12   4050       20541           49              164 s  0.56883      21.45 MPa     29.14 MPa 5338 N
+  10 x 15 x 18 13860       66069           60              774 s  0.56878      17.77 MPa     28.49 MPa 5100 N
+
+(0.071 / 0.34 / 2.5 s per linear solve; mass in = out to 0.09 % on all three.) The gap density now
+converges monotonically: observed order 5.9, Richardson limit 0.56878, 1.0 % below the balance; its
+last difference (5e-5) is at the spin-up tolerance, so the order says "converged", not an asymptotic
+rate. The peak pressure oscillates (+10.5 %, -2.2 %): apparent order 3.6 (Celik, s = -1). The gap
+pressure (order -2.7) and the roll force (-0.86) still do not converge: the open free-outlet trend.
 """
 import argparse
 import json
