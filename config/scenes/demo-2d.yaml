@@ -13,6 +13,8 @@ fem:
   # steps. Measured on the demo DEM feed (rolls 40 rpm, gap 3 mm; 2026-12-14, beside a 3-D run;
   # FEM stage CLI on this scene's regridded inlet): 157 spin-up steps, 73 s, mass in = out to 0.49 %,
   # gap density 0.5306 against the balance's 0.5332 (the 3-D demo: 0.5529 / 0.5520 on its coarser
-  # 5 x 7 inlet, whose inflow is 3.5 % higher).
+  # 5 x 7 inlet, whose inflow is 3.5 % higher). Through Snakemake (2026-12-14, beside a 3-D run):
+  # 7 min 11 s end to end (DEM 354 s, FEM 42 s), the same gap density 0.530598 and the same CG
+  # average as the demo scene's DEM, byte for byte.
   time: {mode: steady, screw_periods: 1, spinup_max_steps: 300, spinup_tolerance: 0.005, spinup_cfl: 0.5, spinup_step: 2.0}
   solver: {tolerance: 1.0e-4, max_iterations: 40, slip_regularization: 1.0e-3}
