@@ -3,8 +3,14 @@
 # screw periods until the gap series repeats, two recorded screw periods (the snake pattern). An overlay
 # on ci and ci-3d:
 #   snakemake --configfile config/scenes/ci.yaml config/scenes/ci-3d.yaml config/scenes/ci-3d-periodic.yaml --cores 2
-# Measured with the session-5 wall-friction cap p + 2/3 q_yield (forms.idp; since session 7 the cap
-# is p, which moves the steady ci-3d state by 2.5e-4 in density; not rerun here).
+# Rerun with the wall-friction cap at the mean stress (session 7, forms.idp; 2026-12-14, beside the CI
+# suite and another scene): 35 min 29 s for bridge + FEM + plots + ribbon (FEM 2125 s). 66 spin-up
+# steps, 38 settling steps (9.5 s), periodic after 6 transient periods (density 9.5e-4, pressure
+# 5.9e-3, mass 0.03 %), 13.0 Picard maps per step, no step above the tolerance. Recorded periods: mass
+# in = out to 0.065 / 0.085 %, period-mean gap density 0.72169 / 0.72182; the ribbon's spectral
+# period of rho at the edges 1.268 +- 0.50 s and 1.264 +- 0.48 s (T_S 1.25 s); gap lags the inlet by
+# 0.34 s (density) and 0.35 s (pressure); both edges in phase (correlation 0.994), left denser by
+# 0.009 on average. The measurements below are of the session-5 cap p + 2/3 q_yield:
 # Measured (2026-12-14, 2-core VM, each run beside one other): first with one recorded period,
 # 27 min 19 s end to end (DEM 83 s, FEM 25 min 45 s); then this file (two recorded periods), FEM +
 # plots + ribbon rerun in 27 min 24 s. 46 spin-up steps, 59 settling steps (14.75 s), periodic
