@@ -1,6 +1,6 @@
 # rollsim: DEM + FEM roll-compaction workflow (Mazor et al., Powder Technology 337, 2018).
 #   snakemake --configfile config/scenes/<scene>.yaml --cores N
-# The scene's feed source and compaction model decide which stages run (DESIGN §8); a scene
+# The scene's feed source and compaction model decide which stages run (docs/method.md §8); a scene
 # with sweep.table runs every case of the table in this one invocation (rules/sweep.smk).
 from snakemake.utils import min_version
 
@@ -32,10 +32,12 @@ else:
     include: "rules/provenance.smk"
     include: "rules/geometry.smk"
     include: "rules/feed.smk"
-
-    for _stage in OPTIONAL_RULE_FILES:
-
-        include: _stage
+    include: "rules/materials.smk"
+    include: "rules/dem.smk"
+    include: "rules/bridge.smk"
+    include: "rules/fem.smk"
+    include: "rules/johanson.smk"
+    include: "rules/ribbon.smk"
 
     rule all:
         input:

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from workflow_scripts.cg import PlaneGrid, coarse_grain, kernel_weight_matrix
-from workflow_scripts.liggghts_dump import iter_snapshots, write_dump
+from workflow_scripts.bridge.cg import PlaneGrid, coarse_grain, kernel_weight_matrix
+from workflow_scripts.dem.dump import iter_snapshots, write_dump
 
 D = 0.00225   # m
 
@@ -151,8 +151,14 @@ def bench_bridge_synthetic(n_particles, turns=5, screw_rpm=48, workdir=None):
     T_S/Δt = 125, ``turns`` recorded turns) with a screw-like rotating axial-velocity lobe."""
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
     import test_cg_bridge as synth
-    from workflow_scripts import (bridge_coarse_grain, bridge_phase_average, bridge_profile, bridge_regrid,
-                                  bridge_steady_state)
+
+    from workflow_scripts import (
+        bridge_coarse_grain,
+        bridge_phase_average,
+        bridge_profile,
+        bridge_regrid,
+        bridge_steady_state,
+    )
 
     cfg = synth.synthetic_cfg(screw_rpm=screw_rpm, turns=turns, dimension=3,
                               fem={"mesh": {"inlet_nx": 20, "inlet_ny": 61}})

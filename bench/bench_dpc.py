@@ -14,9 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from workflow_scripts import dpc, materials_stage
-from workflow_scripts.config import REPO_ROOT
-from workflow_scripts.freefem import run_freefem, write_params_idp
+from workflow_scripts.common.config import REPO_ROOT
+from workflow_scripts.common.freefem import run_freefem, write_params_idp
+from workflow_scripts.materials import die as materials_stage
+from workflow_scripts.materials import dpc
 
 BENCH_EDP = """
 include "params.idp"

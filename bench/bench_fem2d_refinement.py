@@ -33,12 +33,12 @@ import time
 from pathlib import Path
 
 import pandas as pd
+from convergence import observed_order
 
-from workflow_scripts.config import load_config
-from workflow_scripts.convergence import observed_order
-from workflow_scripts.fem_stage import run_fem
-from workflow_scripts.inlet import make_feed, write_inlet_velocity
-from workflow_scripts.validation import validate_config
+from workflow_scripts.common.config import load_config
+from workflow_scripts.common.validation import validate_config
+from workflow_scripts.feed.inlet_field import make_feed, write_inlet_velocity
+from workflow_scripts.fem.solve import run_fem
 
 
 def main(argv=None) -> int:

@@ -84,7 +84,7 @@ tolerance, no order). The peak pressure changes by +10 % then -0.8 %. The gap pr
 on these meshes, as without cheek friction: the free-outlet section mean of the associated cap flow
 keeps falling with refinement (2-D: config/config.yaml fem.cap_flow_rule). Open: that trend.
 The oscillating sequences, by Celik et al. 2008's apparent order for s = -1
-(workflow_scripts.convergence.apparent_order, cell-size ratios 1.5 / 1.507): gap density 4.3, peak
+(convergence.apparent_order, cell-size ratios 1.5 / 1.507): gap density 4.3, peak
 pressure 5.3, i.e. the oscillation shrinks by 5.8x (density) and 8.7x (peak) per refinement; the
 monotone ones: gap pressure -3.0, roll force -0.32 (growing differences).
 Since session 7 the cap is the mean stress p (forms.idp DECISION). Rerun (--ratio 1.5, beside
@@ -109,12 +109,12 @@ import time
 from pathlib import Path
 
 import pandas as pd
+from convergence import apparent_order, observed_order
 
-from workflow_scripts.config import load_config
-from workflow_scripts.convergence import apparent_order, observed_order
-from workflow_scripts.fem3d_stage import run_fem3d
-from workflow_scripts.inlet import make_feed, write_inlet_velocity
-from workflow_scripts.validation import validate_config
+from workflow_scripts.common.config import load_config
+from workflow_scripts.common.validation import validate_config
+from workflow_scripts.feed.inlet_field import make_feed, write_inlet_velocity
+from workflow_scripts.fem.three_d import run_fem3d
 
 
 def partial_counts(work: Path) -> dict:

@@ -54,10 +54,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from workflow_scripts.config import load_config
-from workflow_scripts.fem3d_stage import run_fem3d
-from workflow_scripts.inlet import make_feed, screw_period, write_inlet_velocity
-from workflow_scripts.validation import validate_config
+from workflow_scripts.common.config import load_config
+from workflow_scripts.common.validation import validate_config
+from workflow_scripts.feed.inlet_field import (
+    make_feed,
+    screw_period,
+    write_inlet_velocity,
+)
+from workflow_scripts.fem.three_d import run_fem3d
 
 
 def gap_period_metrics(gap: pd.DataFrame, steps: pd.DataFrame) -> dict:

@@ -27,8 +27,8 @@ sys.path.insert(0, str(REPO))
 
 from workflow_scripts import dem_run as DR  # noqa: E402
 from workflow_scripts import geometry as G  # noqa: E402
-from workflow_scripts.config import deep_merge, load_config  # noqa: E402
-from workflow_scripts.validation import validate_config  # noqa: E402
+from workflow_scripts.common.config import deep_merge, load_config  # noqa: E402
+from workflow_scripts.common.validation import validate_config  # noqa: E402
 
 OUT = REPO / "results" / "bench"
 

@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from workflow_scripts import johanson as J
-from workflow_scripts.config import load_config
-from workflow_scripts.johanson_stage import die_compaction_law, run_model
-from workflow_scripts.validation import validate_config
+from workflow_scripts.common.config import load_config
+from workflow_scripts.common.validation import validate_config
+from workflow_scripts.johanson import theory as J
+from workflow_scripts.johanson.operating_point import die_compaction_law, run_model
 
 
 def median_time(fn, repeat):

@@ -2,7 +2,7 @@
 # screw-phase averaging, mean-velocity profiles (Figs. 9-10) and the Keys regrid onto the FEM inlet.
 # Inputs are the DEM stage's STAGE_DIR["dem"] (slab/, profile/, throughput.csv, run.json); outputs
 # go to STAGE_DIR["bridge"] (results/{scene}/bridge/ outside sweeps); the inlet file is handed to
-# rules/feed.smk's inlet_velocity. Logs and benchmarks stay per case under RESULTS.
+# rules/feed.smk's feed_inlet. Logs and benchmarks stay per case under RESULTS.
 
 DEM_DIR = STAGE_DIR["dem"]  # results/<scene>/dem, or a shared folder in sweeps
 BRIDGE = STAGE_DIR["bridge"]
@@ -28,7 +28,7 @@ rule bridge_steady_state:
     conda:
         "../envs/rollsim.yaml"
     script:
-        "../workflow_scripts/bridge_steady_state.py"
+        "../workflow_scripts/bridge/steady_state.py"
 
 
 rule bridge_coarse_grain:
@@ -53,7 +53,7 @@ rule bridge_coarse_grain:
     conda:
         "../envs/rollsim.yaml"
     script:
-        "../workflow_scripts/bridge_coarse_grain.py"
+        "../workflow_scripts/bridge/coarse_grain.py"
 
 
 rule bridge_phase_average:
@@ -71,7 +71,7 @@ rule bridge_phase_average:
     conda:
         "../envs/rollsim.yaml"
     script:
-        "../workflow_scripts/bridge_phase_average.py"
+        "../workflow_scripts/bridge/phase_average.py"
 
 
 rule bridge_profile:
@@ -98,7 +98,7 @@ rule bridge_profile:
     conda:
         "../envs/rollsim.yaml"
     script:
-        "../workflow_scripts/bridge_profile.py"
+        "../workflow_scripts/bridge/profile.py"
 
 
 rule bridge_regrid:
@@ -124,16 +124,13 @@ rule bridge_regrid:
     conda:
         "../envs/rollsim.yaml"
     script:
-        "../workflow_scripts/bridge_regrid.py"
+        "../workflow_scripts/bridge/regrid.py"
 
 
-# Scene-level targets only when the DEM rules exist to make their inputs (a fixture run names
-# its targets explicitly, see tests/test_cg_bridge.py).
-if stage_available("dem"):
-    STAGE_TARGETS["bridge"] = [
-        f"{BRIDGE}/steady_state.png",
-        f"{BRIDGE}/fig8_vz_phases.png",
-        f"{BRIDGE}/fig9_mean_velocity_z.png",
-        f"{BRIDGE}/fig10_vx_time.png",
-        f"{BRIDGE}/inlet_velocity_dem.txt",
-    ]
+STAGE_TARGETS["bridge"] = [
+    f"{BRIDGE}/steady_state.png",
+    f"{BRIDGE}/fig8_vz_phases.png",
+    f"{BRIDGE}/fig9_mean_velocity_z.png",
+    f"{BRIDGE}/fig10_vx_time.png",
+    f"{BRIDGE}/inlet_velocity_dem.txt",
+]

@@ -3,8 +3,8 @@ import os
 import sys
 from pathlib import Path
 
-from workflow_scripts.sweep import results_dir, stage_dirs
-from workflow_scripts.validation import ConfigError, validate_config
+from workflow_scripts.sweep.cases import results_dir, stage_dirs
+from workflow_scripts.common.validation import ConfigError, validate_config
 
 REPO = Path(workflow.basedir)
 
@@ -19,33 +19,20 @@ config.clear()
 config.update(_validated)
 
 SCENE = config["scene"]
-CASE = config.get("case")
 SWEEP_TABLE = config["sweep"]["table"]
 # results/<scene>/ (or results/<scene>/<case>/ in a sweep); shareable stages (geometry, dem,
 # bridge) work in STAGE_DIR[...], which in a sweep is a folder named by the hash of the config
-# they depend on, so cases that differ only downstream reuse them (workflow_scripts/sweep.py).
+# they depend on, so cases that differ only downstream reuse them (workflow_scripts/sweep/cases.py).
 RESULTS = results_dir(config)
 STAGE_DIR = stage_dirs(config)
 BENCH = f"{RESULTS}/benchmarks"
 FEED = config["feed"]["source"]
 MODEL = config["compaction"]["model"]
-DIMENSION = int(config["fem"]["dimension"])
-
-# Stage rule files arrive one stage at a time; include those present (the README lists them).
-OPTIONAL_RULE_FILES = [
-    f"rules/{name}.smk"
-    for name in ("materials", "dem", "bridge", "fem", "johanson", "ribbon")
-    if (REPO / "rules" / f"{name}.smk").exists()
-]
 
 
 # Each stage file registers the outputs a scene-level run of it should produce, e.g.
 #   STAGE_TARGETS["dem"] = [...]
 STAGE_TARGETS = {}
-
-
-def stage_available(name):
-    return f"rules/{name}.smk" in OPTIONAL_RULE_FILES
 
 
 def stage_targets(name):
@@ -67,10 +54,9 @@ def default_targets():
     if FEED == "dem":
         targets += stage_targets("dem") + stage_targets("bridge")
     targets.append(f"{RESULTS}/inlet/inlet_velocity.txt")
-    if stage_available("fem"):
-        targets += stage_targets("fem") + stage_targets("ribbon")
-        if FEED == "uniform":
-            targets += stage_targets("crosscheck")
+    targets += stage_targets("fem") + stage_targets("ribbon")
+    if FEED == "uniform":
+        targets += stage_targets("crosscheck")
     return targets
 
 
@@ -83,10 +69,11 @@ def inlet_feed_input(wildcards):
 
 
 def fem_freefem_sources():
-    """The FreeFEM files the FEM of this scene's dimension reads (rerun trigger of fem_solve)."""
+    """The FreeFEM files the FEM of this scene's dimension reads (rerun trigger of fem_solve):
+    every shared include and the dimension's own folder."""
     root = REPO / "freefem"
-    folder = root / ("plane_strain" if int(config["fem"]["dimension"]) == 2 else "compaction3d")
-    return [str(root / n) for n in ("dpc.idp", "barotropic_cap.idp", "transient_periods.idp")] + sorted(str(p) for p in folder.glob("*.[ie]dp"))
+    folder = root / "fem" / ("plane_strain" if int(config["fem"]["dimension"]) == 2 else "three_d")
+    return sorted(str(p) for p in (root / "common").glob("*.idp")) + sorted(str(p) for p in folder.glob("*.[ie]dp"))
 
 
 def fem_material_path():

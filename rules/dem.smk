@@ -1,6 +1,6 @@
 # Screw-feeder DEM with LIGGGHTS (DESIGN §2; Mazor §2.3). Input rendered from config by
-# workflow_scripts/dem_input.py, run and guarded by workflow_scripts/dem_run.py, outputs written by
-# workflow_scripts/dem_postprocess.py.
+# workflow_scripts/dem/inputs.py, run and guarded by workflow_scripts/dem/run.py, outputs written by
+# workflow_scripts/dem/publish.py.
 #
 # Outputs in {RESULTS}/dem/ (SI units; time = step * timestep):
 #   slab/slab.<step>.dump       LIGGGHTS `dump custom` text (ITEM: TIMESTEP / NUMBER OF ATOMS /
@@ -32,7 +32,7 @@ DEM_TARGETS = [
 STAGE_TARGETS["dem"] = DEM_TARGETS
 
 
-rule dem:
+rule dem_run:
     input:
         geometry=f"{DEM_GEOMETRY_DIR}/dem/geometry.json",
         meshes=[GEOMETRY_STLS[f"dem_{c}"] for c in GEOMETRY_COMPONENTS],
@@ -52,10 +52,10 @@ rule dem:
         cg_width=config["coarse_graining"]["width_over_radius"],
     threads: config["dem"]["mpi_processes"]
     log:
-        f"{RESULTS}/logs/dem.log",
+        f"{RESULTS}/logs/dem_run.log",
     benchmark:
-        f"{BENCH}/dem.tsv"
+        f"{BENCH}/dem_run.tsv"
     conda:
         "../envs/rollsim.yaml"
     script:
-        "../workflow_scripts/dem_run.py"
+        "../workflow_scripts/dem/run.py"

@@ -3,7 +3,7 @@
 # uniform | analytic | file: made here from config, no DEM (DESIGN §8).
 
 
-rule inlet_velocity:
+rule feed_inlet:
     input:
         inlet_feed_input,
     output:
@@ -13,10 +13,10 @@ rule inlet_velocity:
         mesh=config["fem"]["mesh"],
         dimension=config["fem"]["dimension"],
     log:
-        f"{RESULTS}/logs/inlet_velocity.log",
+        f"{RESULTS}/logs/feed_inlet.log",
     benchmark:
-        f"{BENCH}/inlet_velocity.tsv"
+        f"{BENCH}/feed_inlet.tsv"
     conda:
         "../envs/rollsim.yaml"
     script:
-        "../workflow_scripts/inlet.py"
+        "../workflow_scripts/feed/inlet.py"

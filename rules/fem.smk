@@ -1,4 +1,4 @@
-# FEM compaction (DESIGN §6; workflow_scripts/fem_stage.py, freefem/plane_strain/*.idp).
+# FEM compaction (docs/method.md §6; workflow_scripts/fem/, freefem/fem/).
 #
 #   {RESULTS}/fem/mass_balance.json   a-priori mass balance: refuses a feed the rolls cannot take
 #                                     (rho_gap >= 1) or that starves them (rho_gap < rho_in)
@@ -10,7 +10,8 @@
 #   {RESULTS}/fem/solver_history.csv  every step of every phase (spin-up, settle, transient, record)
 #   {RESULTS}/fem/*.parquet           the four tables above as Parquet (full precision)
 #   {RESULTS}/fem/vtk/                .vtu snapshots (relative density, p, q, velocity)
-# fem.dimension chooses the solver; 2 = plane strain (this stage), 3 = the 3-D solver (later).
+# fem.dimension chooses the solver: 2 = plane strain (freefem/fem/plane_strain), 3 = the full-width
+# chamber (freefem/fem/three_d).
 
 FEM_DIR = f"{RESULTS}/fem"
 
@@ -31,7 +32,7 @@ rule fem_mass_balance:
     conda:
         "../envs/rollsim.yaml"
     script:
-        "../workflow_scripts/mass_balance.py"
+        "../workflow_scripts/fem/mass_balance.py"
 
 
 rule fem_solve:
@@ -66,14 +67,14 @@ rule fem_solve:
     conda:
         "../envs/rollsim.yaml"
     script:
-        "../workflow_scripts/fem_stage.py"
+        "../workflow_scripts/fem/solve.py"
 
 
 STAGE_TARGETS["fem"] = [f"{FEM_DIR}/summary.json", f"{FEM_DIR}/gap.csv", f"{FEM_DIR}/roll_profile.csv",
                         f"{FEM_DIR}/mass_flux.csv"]
 
 
-# Figures of the FEM tables (workflow_scripts/fem_plots.py): roll stresses along the angle, gap
+# Figures of the FEM tables (workflow_scripts/fem/plots.py): roll stresses along the angle, gap
 # density/pressure and mass flux against time. A separate rule: replotting never reruns FreeFEM.
 rule fem_plots:
     input:
@@ -96,7 +97,7 @@ rule fem_plots:
     conda:
         "../envs/rollsim.yaml"
     script:
-        "../workflow_scripts/fem_plots.py"
+        "../workflow_scripts/fem/plots.py"
 
 
 STAGE_TARGETS["fem"] += [f"{FEM_DIR}/roll_profile.png", f"{FEM_DIR}/gap_history.png", f"{FEM_DIR}/solver_history.png"]

@@ -10,13 +10,12 @@
 #   {RESULTS}/geometry/geometry.json         {"dem": {...}, "fem": {...}, ...}, SI units
 # Components: screw_shaft, screw_flight, roll_upper, roll_lower (closed, outward normals);
 # casing, hopper, end_plate, chamber, cheek_plates (open shells, normals into the powder).
-from workflow_scripts.geometry import (COMPONENTS as GEOMETRY_COMPONENTS, GAP_SETS as GEOMETRY_SETS,
-                                       dem_geometry_config)
+from workflow_scripts.geometry.machine import COMPONENTS as GEOMETRY_COMPONENTS, dem_geometry_config
 
 # Two rules, so that a change of the FEM's roll gap never reruns the DEM:
-#   dem_geometry  the DEM set (rolls at dem.gap) + dem/geometry.json; in sweeps a shared folder
-#                 named by the hash of workflow_scripts.geometry.DEM_GEOMETRY_KEYS
-#   geometry      the FEM set (rolls at geometry.rolls.gap) + geometry.json (both sets' numbers)
+#   geometry_dem  the DEM set (rolls at dem.gap) + dem/geometry.json; in sweeps a shared folder
+#                 named by the hash of workflow_scripts.geometry.machine.DEM_GEOMETRY_KEYS
+#   geometry_fem  the FEM set (rolls at geometry.rolls.gap) + geometry.json (both sets' numbers)
 GEOMETRY_DIR = f"{RESULTS}/geometry"
 DEM_GEOMETRY_DIR = STAGE_DIR["dem_geometry"]  # = GEOMETRY_DIR outside sweeps
 GEOMETRY_STLS = {f"fem_{c}": f"{GEOMETRY_DIR}/fem/{c}.stl" for c in GEOMETRY_COMPONENTS}
@@ -27,7 +26,7 @@ STAGE_TARGETS["dem_geometry"] = [f"{DEM_GEOMETRY_DIR}/dem/geometry.json"] + [
     GEOMETRY_STLS[f"dem_{c}"] for c in GEOMETRY_COMPONENTS]
 
 
-rule dem_geometry:
+rule geometry_dem:
     output:
         json=f"{DEM_GEOMETRY_DIR}/dem/geometry.json",
         **{f"dem_{c}": GEOMETRY_STLS[f"dem_{c}"] for c in GEOMETRY_COMPONENTS},
@@ -36,17 +35,17 @@ rule dem_geometry:
         # rerun triggers: everything the DEM set depends on (not the FEM gap)
         machine=dem_geometry_config(config),
     log:
-        f"{RESULTS}/logs/dem_geometry.log",
+        f"{RESULTS}/logs/geometry_dem.log",
     benchmark:
-        f"{BENCH}/dem_geometry.tsv"
+        f"{BENCH}/geometry_dem.tsv"
     threads: 1
     conda:
         "../envs/rollsim.yaml"
     script:
-        "../workflow_scripts/geometry.py"
+        "../workflow_scripts/geometry/dem.py"
 
 
-rule geometry:
+rule geometry_fem:
     output:
         json=f"{GEOMETRY_DIR}/geometry.json",
         **{f"fem_{c}": GEOMETRY_STLS[f"fem_{c}"] for c in GEOMETRY_COMPONENTS},
@@ -56,11 +55,11 @@ rule geometry:
         geometry=config["geometry"],
         dem_gap=config["dem"]["gap"],
     log:
-        f"{RESULTS}/logs/geometry.log",
+        f"{RESULTS}/logs/geometry_fem.log",
     benchmark:
-        f"{BENCH}/geometry.tsv"
+        f"{BENCH}/geometry_fem.tsv"
     threads: 1
     conda:
         "../envs/rollsim.yaml"
     script:
-        "../workflow_scripts/geometry.py"
+        "../workflow_scripts/geometry/fem.py"

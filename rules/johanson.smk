@@ -1,4 +1,4 @@
-# Johanson rolling theory (workflow_scripts/johanson.py; stage script johanson_stage.py):
+# Johanson rolling theory (workflow_scripts/johanson/theory.py; rule scripts model.py, plots.py):
 # the analytical answer in seconds (nip angle, pressure profile, roll force and torque, ribbon
 # density), and the cross-check of the FEM against it (crosscheck.py).
 #
@@ -62,7 +62,7 @@ rule johanson_model:
     conda:
         "../envs/rollsim.yaml"
     script:
-        "../workflow_scripts/johanson_stage.py"
+        "../workflow_scripts/johanson/model.py"
 
 
 rule johanson_plots:
@@ -83,7 +83,7 @@ rule johanson_plots:
     conda:
         "../envs/rollsim.yaml"
     script:
-        "../workflow_scripts/johanson_stage.py"
+        "../workflow_scripts/johanson/plots.py"
 
 
 rule johanson_crosscheck:
@@ -108,4 +108,4 @@ rule johanson_crosscheck:
     conda:
         "../envs/rollsim.yaml"
     script:
-        "../workflow_scripts/crosscheck.py"
+        "../workflow_scripts/johanson/crosscheck.py"

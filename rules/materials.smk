@@ -1,7 +1,7 @@
-# Materials stage: the density-dependent DPC material of fem.material (workflow_scripts/dpc.py,
-# freefem/dpc.idp) -- plots, closed-die curve and the FreeFEM-versus-Python die verification.
+# Materials stage: the density-dependent DPC material of fem.material (workflow_scripts/materials/dpc.py,
+# freefem/common/dpc.idp) -- plots, closed-die curve and the FreeFEM-versus-Python die verification.
 #
-#   {RESULTS}/materials/die_freefem.csv        FreeFEM closed-die case (freefem/die_compaction.edp)
+#   {RESULTS}/materials/die_freefem.csv        FreeFEM closed-die case (freefem/materials/die_compaction.edp)
 #   {RESULTS}/materials/die_curve.csv          Python closed-die curve: rho, axial/radial stress, p, q [Pa],
 #                                              rho_plastic, and the rigid-plastic limit
 #   {RESULTS}/materials/die_comparison.csv     FreeFEM vs Python per step
@@ -28,13 +28,11 @@ rule materials:
 rule materials_die_freefem:
     input:
         material=MATERIAL_FILE,
-        edp=str(REPO / "freefem" / "die_compaction.edp"),
-        idp=str(REPO / "freefem" / "dpc.idp"),
+        edp=str(REPO / "freefem" / "materials" / "die_compaction.edp"),
+        idp=str(REPO / "freefem" / "common" / "dpc.idp"),
     output:
         table=f"{MATERIALS_DIR}/die_freefem.csv",
     params:
-        step="freefem",
-        outdir=lambda w, output: os.path.dirname(output.table),
         die_check=config["materials"]["die_check"],
     log:
         f"{RESULTS}/logs/materials_die_freefem.log",
@@ -44,7 +42,7 @@ rule materials_die_freefem:
     conda:
         "../envs/rollsim.yaml"
     script:
-        "../workflow_scripts/materials_stage.py"
+        "../workflow_scripts/materials/die_freefem.py"
 
 
 rule materials_report:
@@ -62,8 +60,6 @@ rule materials_report:
         functions=report(f"{MATERIALS_DIR}/material_functions.png", caption="../report/materials.rst",
                          category="Material"),
     params:
-        step="report",
-        outdir=lambda w, output: os.path.dirname(output.verification),
         materials=config["materials"],
     log:
         f"{RESULTS}/logs/materials_report.log",
@@ -73,4 +69,4 @@ rule materials_report:
     conda:
         "../envs/rollsim.yaml"
     script:
-        "../workflow_scripts/materials_stage.py"
+        "../workflow_scripts/materials/report.py"

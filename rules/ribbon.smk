@@ -3,7 +3,7 @@
 # behind the inlet inflow at the screw period, statistics (JSON + ribbon_statistics.csv), plots.
 
 
-rule ribbon:
+rule ribbon_assemble:
     input:
         gap=f"{RESULTS}/fem/gap.csv",
         inlet=f"{RESULTS}/inlet/inlet_velocity.txt",
@@ -20,13 +20,13 @@ rule ribbon:
         ribbon=config["ribbon"],
         operation=config["operation"],
     log:
-        f"{RESULTS}/logs/ribbon.log",
+        f"{RESULTS}/logs/ribbon_assemble.log",
     benchmark:
-        f"{BENCH}/ribbon.tsv"
+        f"{BENCH}/ribbon_assemble.tsv"
     conda:
         "../envs/rollsim.yaml"
     script:
-        "../workflow_scripts/ribbon.py"
+        "../workflow_scripts/ribbon/assemble.py"
 
 
 STAGE_TARGETS["ribbon"] = [f"{RESULTS}/ribbon/ribbon_summary.json"]

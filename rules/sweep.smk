@@ -1,10 +1,10 @@
-# Batch sweep (issue: reproducible batch sweeps): every case of config["sweep"]["table"] is this
+# Batch sweep: every case of config["sweep"]["table"] is this
 # same workflow loaded as a Snakemake module with the case's config (results/<scene>/<case>/).
 # Shareable stages (DEM geometry, DEM, bridge) work in folders named by the hash of the config they
 # depend on; the first case that needs such a folder owns its rules, later cases leave them out,
-# so a FEM-only change reuses the DEM (workflow_scripts/sweep.py).
-from workflow_scripts.sweep import case_config, case_summary_path, read_sweep_table, stage_dirs
-from workflow_scripts.validation import resolve_repo_path
+# so a FEM-only change reuses the DEM (workflow_scripts/sweep/cases.py).
+from workflow_scripts.sweep.cases import case_config, case_summary_path, read_sweep_table, stage_dirs
+from workflow_scripts.common.validation import resolve_repo_path
 
 SWEEP_CASES = read_sweep_table(resolve_repo_path(SWEEP_TABLE))
 SWEEP_CONFIGS = {}
@@ -19,7 +19,7 @@ if _problems:
     sys.exit(1)
 
 # A case whose stage folder an earlier case owns leaves out that stage's rules (and upstream):
-# dem_geometry; dem; bridge_* (rule names of rules/geometry.smk, dem.smk, bridge.smk). Every case
+# geometry_dem; dem_run; bridge_* (rule names of rules/geometry.smk, dem.smk, bridge.smk). Every case
 # leaves out its `all` rule: the sweep's own sweep_all is the one default target.
 _owned = set()
 for _name, _cfg in SWEEP_CONFIGS.items():
@@ -37,15 +37,15 @@ for _name, _cfg in SWEEP_CONFIGS.items():
     _share_bridge = _dirs["bridge"] in _owned
     if _share_bridge:
 
-        use rule * from _module exclude all, dem_geometry, dem, bridge_steady_state, bridge_coarse_grain, bridge_phase_average, bridge_profile, bridge_regrid as _prefix*
+        use rule * from _module exclude all, geometry_dem, dem_run, bridge_steady_state, bridge_coarse_grain, bridge_phase_average, bridge_profile, bridge_regrid as _prefix*
 
     elif _share_dem:
 
-        use rule * from _module exclude all, dem_geometry, dem as _prefix*
+        use rule * from _module exclude all, geometry_dem, dem_run as _prefix*
 
     elif _share_geometry:
 
-        use rule * from _module exclude all, dem_geometry as _prefix*
+        use rule * from _module exclude all, geometry_dem as _prefix*
 
     else:
 
@@ -71,4 +71,4 @@ rule sweep_summary:
     conda:
         "../envs/rollsim.yaml"
     script:
-        "../workflow_scripts/sweep.py"
+        "../workflow_scripts/sweep/summary.py"

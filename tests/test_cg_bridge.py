@@ -17,14 +17,17 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from workflow_scripts import bridge_coarse_grain, bridge_phase_average, bridge_profile, bridge_regrid
-from workflow_scripts import bridge_steady_state
-from workflow_scripts.bridge_io import read_npz
-from workflow_scripts.cg import cg_width
-from workflow_scripts.config import deep_merge, load_config
-from workflow_scripts.inlet import fem_inlet_nodes, read_inlet_velocity
-from workflow_scripts.liggghts_dump import write_dump
-from workflow_scripts.validation import ConfigError, particle_radius_range
+from workflow_scripts.bridge import coarse_grain as bridge_coarse_grain
+from workflow_scripts.bridge import phase_average as bridge_phase_average
+from workflow_scripts.bridge import profile as bridge_profile
+from workflow_scripts.bridge import regrid as bridge_regrid
+from workflow_scripts.bridge import steady_state as bridge_steady_state
+from workflow_scripts.bridge.cg import cg_width
+from workflow_scripts.common.atomic import read_npz
+from workflow_scripts.common.config import deep_merge, load_config
+from workflow_scripts.common.validation import ConfigError, particle_radius_range
+from workflow_scripts.dem.dump import write_dump
+from workflow_scripts.feed.inlet_field import fem_inlet_nodes, read_inlet_velocity
 
 U, A, PHI0, A_XY = 0.008, 0.004, 0.7, 0.003     # m/s, m/s, rad, m/s
 DT_STEP = 1e-5                                   # s, synthetic LIGGGHTS timestep
@@ -226,7 +229,7 @@ def test_empty_region_stays_masked_through_phase_average(tmp_path):
     dem = tmp_path / "dem"
     make_dem_output(dem, cfg, t_end=0.6, slab_from=0.0, n=400)
     # remove all particles with x > 0.01 from every snapshot
-    from workflow_scripts.liggghts_dump import read_dump
+    from workflow_scripts.dem.dump import read_dump
     for f in (dem / "slab").iterdir():
         (s,) = read_dump(f)
         keep = s["x"] < 0.01
@@ -285,7 +288,7 @@ def test_bridge_rules_through_snakemake(tmp_path):
 
 
 def test_cylindrical_components_sign_convention():
-    from workflow_scripts.phase_average import cylindrical_components
+    from workflow_scripts.bridge.screw_average import cylindrical_components
     # rigid rotation about -z (clockwise seen from +z, the paper's screw): v = ω ẑ' × r with ω_z < 0
     x, y = np.array([0.01, 0.0, -0.02]), np.array([0.0, 0.01, 0.005])
     w = -3.0
@@ -299,7 +302,7 @@ def test_cylindrical_components_sign_convention():
 
 
 def test_run_info_phase_zero_angle():
-    from workflow_scripts.bridge_io import run_info
+    from workflow_scripts.bridge.run_record import run_info
     cfg = synthetic_cfg(screw_rpm=48)
     w = 2 * np.pi * 48 / 60
     wl, t_tr = 0.25 * w, 10.0
@@ -348,7 +351,7 @@ def test_min_solid_fraction_masks_a_loose_fringe():
     """With the threshold the loose fringe follows the outside policy: nearest_valid fills it from
     the dense powder (1 cm/s everywhere; Keys reproduces a constant exactly), so a target in or above
     the fringe no longer sees the 10 cm/s of a few loose particles."""
-    from workflow_scripts.keys import regrid
+    from workflow_scripts.bridge.keys import regrid
 
     avg, loose = _fringe_field()
     mask = bridge_regrid.source_mask(avg, 0.15)

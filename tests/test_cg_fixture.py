@@ -10,10 +10,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from workflow_scripts import bridge_coarse_grain, bridge_phase_average, bridge_regrid, bridge_steady_state
-from workflow_scripts.bridge_io import write_npz_atomic
-from workflow_scripts.config import load_config
-from workflow_scripts.inlet import fem_inlet_nodes, read_inlet_velocity
+from workflow_scripts.bridge import coarse_grain as bridge_coarse_grain
+from workflow_scripts.bridge import phase_average as bridge_phase_average
+from workflow_scripts.bridge import regrid as bridge_regrid
+from workflow_scripts.bridge import steady_state as bridge_steady_state
+from workflow_scripts.common.atomic import write_npz_atomic
+from workflow_scripts.common.config import load_config
+from workflow_scripts.feed.inlet_field import fem_inlet_nodes, read_inlet_velocity
 
 FIXTURE = Path(__file__).resolve().parent / "fixtures" / "dem_ci"
 pytestmark = pytest.mark.skipif(not (FIXTURE / "run.json").exists(), reason="DEM fixture not present")
@@ -90,7 +93,7 @@ def test_phase_average_and_inlet_file_on_real_data(bridged):
 
 
 def test_profiles_on_real_data(bridged, tmp_path):
-    from workflow_scripts import bridge_profile
+    from workflow_scripts.bridge import profile as bridge_profile
     cfg, steady, arrays, meta, avg_meta, md, out = bridged
     window = {"t_record_start": meta["t_record_start"], "t_record_end": meta["t_record_end"]}
     fig9, fig10 = bridge_profile.profiles(cfg, FIXTURE / "profile", FIXTURE / "run.json", window)

@@ -4,7 +4,12 @@ import pytest
 from scipy.integrate import quad
 from scipy.spatial import cKDTree
 
-from workflow_scripts.cg import PlaneGrid, coarse_grain, kernel_weight_matrix, lucy_kernel
+from workflow_scripts.bridge.cg import (
+    PlaneGrid,
+    coarse_grain,
+    kernel_weight_matrix,
+    lucy_kernel,
+)
 
 D = 0.00225   # m, Mazor's D = 2.5 r_P
 

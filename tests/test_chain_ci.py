@@ -13,11 +13,11 @@ import re
 
 import pandas as pd
 import pytest
-
 from rule_harness import dry_run, planned_jobs, run_snakemake
-from workflow_scripts.config import load_config
-from workflow_scripts.inlet import inlet_flow_rate, read_inlet_velocity
-from workflow_scripts.validation import validate_config
+
+from workflow_scripts.common.config import load_config
+from workflow_scripts.common.validation import validate_config
+from workflow_scripts.feed.inlet_field import inlet_flow_rate, read_inlet_velocity
 
 pytestmark = pytest.mark.tool
 

@@ -17,12 +17,12 @@ import pandas as pd
 import pytest
 from scipy.spatial import cKDTree
 
-from workflow_scripts import dem_input as DI
-from workflow_scripts import dem_postprocess as DP
-from workflow_scripts import dem_run as DR
-from workflow_scripts import geometry as G
-from workflow_scripts.config import REPO_ROOT, deep_merge, load_config
-from workflow_scripts.validation import ConfigError, validate_config
+from workflow_scripts.common.config import REPO_ROOT, deep_merge, load_config
+from workflow_scripts.common.validation import ConfigError, validate_config
+from workflow_scripts.dem import inputs as DI
+from workflow_scripts.dem import publish as DP
+from workflow_scripts.dem import run as DR
+from workflow_scripts.geometry import machine as G
 
 # short ci runs: 0.02 s loading, transient from 0.02 s, stop at END_TIME
 SHORT = {"dem": {"phases": {"loading_time": 0.02, "transient_time": 0.1}, "restart_every": 5}}
@@ -338,7 +338,7 @@ def test_resume_after_kill(run_a, ci_geometry, tmp_path):
     overlay = tmp_path / "short.yaml"
     import yaml
     overlay.write_text(yaml.safe_dump(SHORT))
-    cmd = [sys.executable, "-m", "workflow_scripts.dem_run", "--scene", "ci", "--override", str(overlay),
+    cmd = [sys.executable, "-m", "workflow_scripts.dem.run", "--scene", "ci", "--override", str(overlay),
            "--geometry", str(ci_geometry), "--work", str(tmp_path / "work"), "--out", str(tmp_path / "dem"),
            "--end-time", str(END_TIME)]
     proc = subprocess.Popen(cmd, cwd=REPO_ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -433,7 +433,7 @@ def test_dem_rule_via_snakemake(tmp_path):
     overrides = {"operation": {"screw_rpm": 240},
                  "dem": {"phases": {"loading_time": 0.02, "transient_time": 0.08}}}
     run_rule(["results/ci/dem/run.json"], tmp_path, scene="ci", overrides=overrides,
-             allowed_rules=["dem_geometry", "dem"])
+             allowed_rules=["geometry_dem", "dem_run"])
     out = tmp_path / "results" / "ci" / "dem"
     info = json.loads((out / "run.json").read_text())
     assert info["screw_period"] == pytest.approx(0.25)
@@ -441,7 +441,7 @@ def test_dem_rule_via_snakemake(tmp_path):
     counts = pd.read_csv(out / "counts.csv")
     assert counts.time.iloc[-1] == pytest.approx(0.35)
     assert len(list((out / "slab").glob("slab.*.dump"))) == round((0.35 - 0.02) / 0.01) + 1
-    assert (tmp_path / "results" / "ci" / "benchmarks" / "dem.tsv").exists()
+    assert (tmp_path / "results" / "ci" / "benchmarks" / "dem_run.tsv").exists()
 
 
 FIXTURE = REPO_ROOT / "tests" / "fixtures" / "dem_ci"

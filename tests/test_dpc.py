@@ -1,4 +1,4 @@
-"""Density-dependent DPC material (workflow_scripts/dpc.py): surfaces, return, die curve, refusals."""
+"""Density-dependent DPC material (workflow_scripts/materials/dpc.py): surfaces, return, die curve, refusals."""
 import math
 import warnings
 
@@ -6,9 +6,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from workflow_scripts import dpc
-from workflow_scripts.config import REPO_ROOT
-from workflow_scripts.freefem import format_param
+from workflow_scripts.common.config import REPO_ROOT
+from workflow_scripts.common.freefem import format_param
+from workflow_scripts.materials import dpc
 
 MATERIAL = REPO_ROOT / "config" / "materials" / "mcc_ph101.yaml"
 FIXTURES = REPO_ROOT / "tests" / "fixtures" / "panos2007_ph102"
@@ -113,7 +113,7 @@ def test_surfaces_meet_tangentially(mat, rho):
 def test_yield_function_sign_inside_and_outside(mat, rho):
     """Points below the surface (q = 0 for apex < p < p_b, and half the surface height) are inside
     (F < 0), points above it outside (F > 0), in every region."""
-    from workflow_scripts.materials_stage import yield_surface_curve
+    from workflow_scripts.materials.die import yield_surface_curve
     p_s, q_s = yield_surface_curve(mat, rho, n=600)
     inner = (p_s > p_s[0]) & (p_s < p_s[-1])
     assert np.all(dpc.yield_function(mat, p_s[inner], 0.0 * p_s[inner], rho) < 0)
@@ -319,8 +319,9 @@ def test_freefem_parameters_are_valid_declarations(mat):
 def test_config_rules_for_the_materials_stage(tmp_path):
     """Cross-field rules (validation.check_materials) name key, value and rule."""
     import yaml
-    from workflow_scripts.config import load_config
-    from workflow_scripts.validation import ConfigError, validate_config
+
+    from workflow_scripts.common.config import load_config
+    from workflow_scripts.common.validation import ConfigError, validate_config
     cfg = load_config({"materials": {"die_check": {"rho_end": 0.99}, "plot_densities": [0.2]}})
     with pytest.raises(ConfigError) as err:
         validate_config(cfg)

@@ -1,10 +1,10 @@
-"""Calibration of DPC density functions from closed-die data (workflow_scripts/dpc_calibrate.py)."""
+"""Calibration of DPC density functions from closed-die data (workflow_scripts/materials/calibrate.py)."""
 import numpy as np
-import pandas as pd
 import pytest
 
-from workflow_scripts import dpc, dpc_calibrate
-from workflow_scripts.config import REPO_ROOT
+from workflow_scripts.common.config import REPO_ROOT
+from workflow_scripts.materials import calibrate as dpc_calibrate
+from workflow_scripts.materials import dpc
 
 MATERIAL = REPO_ROOT / "config" / "materials" / "mcc_ph101.yaml"
 FITTED = ("cohesion", "friction_angle", "cap_eccentricity", "hydrostatic_yield")

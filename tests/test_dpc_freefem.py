@@ -1,13 +1,14 @@
-"""freefem/dpc.idp against workflow_scripts/dpc.py, and the FreeFEM closed-die verification case."""
+"""freefem/dpc.idp against workflow_scripts/materials/dpc.py, and the FreeFEM closed-die verification case."""
 import json
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from workflow_scripts import dpc, materials_stage
-from workflow_scripts.config import REPO_ROOT
-from workflow_scripts.freefem import run_freefem, write_params_idp
+from workflow_scripts.common.config import REPO_ROOT
+from workflow_scripts.common.freefem import run_freefem, write_params_idp
+from workflow_scripts.materials import die as materials_stage
+from workflow_scripts.materials import dpc
 
 pytestmark = pytest.mark.tool
 

@@ -2,8 +2,14 @@
 import numpy as np
 import pytest
 
-from workflow_scripts.liggghts_dump import (CONTRACT_COLUMNS, DumpFormatError, iter_snapshots, read_dump,
-                                            snapshot_steps, write_dump)
+from workflow_scripts.dem.dump import (
+    CONTRACT_COLUMNS,
+    DumpFormatError,
+    iter_snapshots,
+    read_dump,
+    snapshot_steps,
+    write_dump,
+)
 
 BOX = np.array([[-0.03, 0.03], [-0.03, 0.03], [0.145, 0.155]])
 
@@ -58,7 +64,7 @@ def write_text(tmp_path, text):
 
 
 def good_text(n=3, steps=(0, 10)):
-    from workflow_scripts.liggghts_dump import format_snapshot
+    from workflow_scripts.dem.dump import format_snapshot
     return "".join(format_snapshot(s, BOX, columns(n, s)) for s in steps)
 
 

@@ -7,11 +7,21 @@ import math
 import numpy as np
 import pytest
 
-from workflow_scripts.config import load_config
-from workflow_scripts.fem_stage import end_of_gross_slip, neutral_angle, roll_force_torque
-from workflow_scripts.inlet import fem_inlet_nodes, uniform_feed
-from workflow_scripts.mass_balance import (FeedRejected, check_feed, gap_density_required,
-                                           period_mean, roll_surface_speed, sampled_period_mean)
+from workflow_scripts.common.config import load_config
+from workflow_scripts.feed.inlet_field import fem_inlet_nodes, uniform_feed
+from workflow_scripts.fem.balance import (
+    FeedRejected,
+    check_feed,
+    gap_density_required,
+    period_mean,
+    roll_surface_speed,
+    sampled_period_mean,
+)
+from workflow_scripts.fem.plane_strain import (
+    end_of_gross_slip,
+    neutral_angle,
+    roll_force_torque,
+)
 
 
 def cfg2d(**fem_mesh):
@@ -56,7 +66,7 @@ def test_feed_to_roll_speed_of_a_uniform_feed_is_its_speed_over_omega_r(dimensio
 
 
 def test_overfeed_hint_only_for_a_spinup_that_did_not_settle_after_rejections():
-    from workflow_scripts.fem3d_stage import overfeed_hint
+    from workflow_scripts.fem.three_d import overfeed_hint
 
     balance = {"feed_to_roll_speed": 0.0762}
     assert overfeed_hint({"spinup_converged": True, "spinup_rejected_steps": 9}, balance) == ""
@@ -170,10 +180,16 @@ def test_forward_slip_at_the_gap_is_not_the_gross_slip_of_the_nip():
 def test_inlet_file_of_another_mesh_is_refused_by_name(tmp_path):
     # the mass-balance check (fem_mass_balance rule) and the stage name the mesh knob instead of
     # failing inside the flow-rate arithmetic (a 21-node file fed to an 11-node mesh did, 2026-12-13)
-    from workflow_scripts.fem_stage import FemError, run_fem
-    from workflow_scripts.inlet import fem_inlet_nodes, read_inlet_velocity, uniform_feed, write_inlet_velocity
-    from workflow_scripts.mass_balance import FeedRejected, check_feed
-    from workflow_scripts.validation import validate_config
+    from workflow_scripts.common.validation import validate_config
+    from workflow_scripts.feed.inlet_field import (
+        fem_inlet_nodes,
+        read_inlet_velocity,
+        uniform_feed,
+        write_inlet_velocity,
+    )
+    from workflow_scripts.fem.balance import FeedRejected, check_feed
+    from workflow_scripts.fem.plane_strain import FemError
+    from workflow_scripts.fem.solve import run_fem
     fine, coarse = validate_config(cfg2d()), validate_config(cfg2d(inlet_ny=11))
     nodes = fem_inlet_nodes(fine)
     times, vz = uniform_feed(nodes, 2e-3)

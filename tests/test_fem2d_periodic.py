@@ -40,12 +40,22 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from workflow_scripts.config import load_config
-from workflow_scripts.fem_stage import (FemError, check_recorded_run, fem_parameters, run_fem,
-                                        transient_parameters)
-from workflow_scripts.inlet import analytic_feed, fem_inlet_nodes, screw_period, write_inlet_velocity
-from workflow_scripts.ribbon import dominant_period, fourier_coefficient
-from workflow_scripts.validation import ConfigError, validate_config
+from workflow_scripts.common.config import load_config
+from workflow_scripts.common.validation import ConfigError, validate_config
+from workflow_scripts.feed.inlet_field import (
+    analytic_feed,
+    fem_inlet_nodes,
+    screw_period,
+    write_inlet_velocity,
+)
+from workflow_scripts.fem.plane_strain import (
+    FemError,
+    check_recorded_run,
+    fem_parameters,
+    transient_parameters,
+)
+from workflow_scripts.fem.solve import run_fem
+from workflow_scripts.ribbon.assemble import dominant_period, fourier_coefficient
 
 pytestmark = [pytest.mark.tool,
               pytest.mark.skipif(shutil.which("FreeFem++") is None, reason="FreeFem++ not installed")]

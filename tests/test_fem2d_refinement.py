@@ -8,10 +8,8 @@ segments), which CI runs.
 import math
 
 import numpy as np
-
 import pytest
-
-from workflow_scripts.convergence import apparent_order, observed_order
+from convergence import apparent_order, observed_order
 
 
 @pytest.mark.parametrize("order", [1.0, 1.5, 2.0])

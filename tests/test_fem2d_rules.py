@@ -3,7 +3,6 @@ import json
 import shutil
 
 import pytest
-
 from rule_harness import RuleFailed, dry_run, run_rule
 
 pytestmark = [pytest.mark.tool,
@@ -32,4 +31,4 @@ def test_fem_solve_needs_the_mass_balance(tmp_path):
     proc = dry_run(tmp_path, ["results/uniform-feed/fem/summary.json"], scene="uniform-feed",
                    overrides={**OVERRIDES, "feed": {"source": "uniform", "uniform_velocity": 2e-3}})
     plan = proc.stdout + proc.stderr
-    assert "fem_mass_balance" in plan and "fem_solve" in plan and "inlet_velocity" in plan
+    assert "fem_mass_balance" in plan and "fem_solve" in plan and "feed_inlet" in plan

@@ -1,4 +1,4 @@
-"""Plane-strain FEM compaction (freefem/plane_strain, workflow_scripts.fem_stage) with the real FreeFEM.
+"""Plane-strain FEM compaction (freefem/plane_strain, workflow_scripts.fem.plane_strain) with the real FreeFEM.
 
 One tiny run (CI resolution, a few steps, ~5 s) serves the structural checks; each assertion is a
 geometric identity, a discrete conservation law or a closed-form property with its tolerance
@@ -13,11 +13,17 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from workflow_scripts.config import load_config
-from workflow_scripts.fem_stage import SCRIPT_2D, fem_parameters, material_parameters, run_fem
-from workflow_scripts.freefem import FREEFEM_DIR, run_freefem, write_params_idp
-from workflow_scripts.inlet import fem_inlet_nodes, inlet_flow_rate, uniform_feed, write_inlet_velocity
-from workflow_scripts.validation import roll_meets_wall_z, validate_config
+from workflow_scripts.common.config import load_config
+from workflow_scripts.common.freefem import FREEFEM_DIR, run_freefem, write_params_idp
+from workflow_scripts.common.validation import roll_meets_wall_z, validate_config
+from workflow_scripts.feed.inlet_field import (
+    fem_inlet_nodes,
+    inlet_flow_rate,
+    uniform_feed,
+    write_inlet_velocity,
+)
+from workflow_scripts.fem.plane_strain import fem_parameters, material_parameters
+from workflow_scripts.fem.solve import run_fem
 
 pytestmark = [pytest.mark.tool,
               pytest.mark.skipif(shutil.which("FreeFem++") is None, reason="FreeFem++ not installed")]
@@ -50,7 +56,7 @@ def mesh_run(tmp_path_factory):
     params = fem_parameters(cfg, run / "inlet_velocity.txt")
     params.update(material_parameters(cfg))
     write_params_idp(run / "params.idp", params)
-    run_freefem(FREEFEM_DIR / "plane_strain" / "mesh_check.edp", run)
+    run_freefem(FREEFEM_DIR / "fem" / "plane_strain" / "mesh_check.edp", run)
     info = dict(line.split() for line in (run / "mesh_info.txt").read_text().splitlines())
     return cfg, params, pd.read_csv(run / "mesh_vertices.csv"), pd.read_csv(run / "mesh_centroids.csv"), \
         {k: float(v) for k, v in info.items()}

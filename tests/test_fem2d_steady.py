@@ -20,10 +20,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from workflow_scripts.config import load_config
-from workflow_scripts.fem_stage import run_fem
-from workflow_scripts.inlet import fem_inlet_nodes, uniform_feed, write_inlet_velocity
-from workflow_scripts.validation import validate_config
+from workflow_scripts.common.config import load_config
+from workflow_scripts.common.validation import validate_config
+from workflow_scripts.feed.inlet_field import (
+    fem_inlet_nodes,
+    uniform_feed,
+    write_inlet_velocity,
+)
+from workflow_scripts.fem.solve import run_fem
 
 pytestmark = [pytest.mark.tool,
               pytest.mark.skipif(shutil.which("FreeFem++") is None, reason="FreeFem++ not installed")]
@@ -97,8 +101,8 @@ def test_peak_pressure_close_to_cap_pressure_of_gap_density(steady_run):
     # DESIGN §6 prototype: peak roll pressure close to p_b(rho_gap) (21 MPa at rho_gap 0.59). In this
     # model the roll's normal stress is p_cap + the deviatoric part (at most ~q/sqrt(3) <= 0.6 B'X),
     # so it lies between p_a(rho_gap) and p_b + 0.6 B'X: a factor-2 band around p_b is the claim.
-    from workflow_scripts.dpc import load_material
-    from workflow_scripts.config import REPO_ROOT
+    from workflow_scripts.common.config import REPO_ROOT
+    from workflow_scripts.materials.dpc import load_material
     _, s = steady_run
     mat = load_material(REPO_ROOT / "config/materials/mcc_ph101.yaml")
     pb = float(mat.hydrostatic_yield(np.asarray(s["gap_density"])))

@@ -20,12 +20,16 @@ import meshio
 import numpy as np
 import pandas as pd
 import pytest
+from rule_harness import run_rule
 from scipy.spatial import cKDTree
 
-from rule_harness import run_rule
-from workflow_scripts.config import load_config
-from workflow_scripts.inlet import fem_inlet_nodes, inlet_flow_rate, read_inlet_velocity
-from workflow_scripts.validation import validate_config
+from workflow_scripts.common.config import load_config
+from workflow_scripts.common.validation import validate_config
+from workflow_scripts.feed.inlet_field import (
+    fem_inlet_nodes,
+    inlet_flow_rate,
+    read_inlet_velocity,
+)
 
 pytestmark = [pytest.mark.tool,
               pytest.mark.skipif(shutil.which("FreeFem++") is None, reason="FreeFem++ not installed")]
@@ -47,7 +51,7 @@ def ci3d(tmp_path_factory):
               str(RES / "ribbon" / "ribbon_summary.json")], work, scene=SCENES,
              fixtures={str(RES / "inlet" / name): FIXTURE / name
                        for name in ("inlet_velocity.txt", "inlet_velocity.json")},
-             allowed_rules=["fem_mass_balance", "fem_solve", "fem_plots", "ribbon"])
+             allowed_rules=["fem_mass_balance", "fem_solve", "fem_plots", "ribbon_assemble"])
     out = work / RES
     return out, json.loads((out / "fem" / "summary.json").read_text())
 
@@ -151,6 +155,6 @@ def test_gap_tables_and_ribbon_across_the_width(ci3d, cfg):
     assert (out / "fem" / "solver_history.png").stat().st_size > 10_000
     ribbon = json.loads((out / "ribbon" / "ribbon_summary.json").read_text())
     # the ribbon map of a steady record is the gap row itself: its statistics are those of the
-    # inlet_nx equally spaced samples across the width (workflow_scripts/ribbon.py)
+    # inlet_nx equally spaced samples across the width (workflow_scripts/ribbon/assemble.py)
     assert ribbon["rho"]["mean"] == pytest.approx(gap["rho"].mean(), rel=1e-6)
     assert ribbon["rho"]["max"] == pytest.approx(gap["rho"].max(), rel=1e-6)

@@ -32,12 +32,22 @@ import pandas as pd
 import pytest
 from scipy.spatial import cKDTree
 
-from workflow_scripts.config import load_config
-from workflow_scripts.fem3d_stage import fem3d_parameters, gap_profile, run_fem3d, velocity_element, width_integral
-from workflow_scripts.fem_stage import FemError
-from workflow_scripts.inlet import fem_inlet_nodes, uniform_feed, write_inlet_velocity
-from workflow_scripts.mass_balance import FeedRejected
-from workflow_scripts.validation import validate_config
+from workflow_scripts.common.config import load_config
+from workflow_scripts.common.validation import validate_config
+from workflow_scripts.feed.inlet_field import (
+    fem_inlet_nodes,
+    uniform_feed,
+    write_inlet_velocity,
+)
+from workflow_scripts.fem.balance import FeedRejected
+from workflow_scripts.fem.plane_strain import FemError
+from workflow_scripts.fem.three_d import (
+    fem3d_parameters,
+    gap_profile,
+    run_fem3d,
+    velocity_element,
+    width_integral,
+)
 
 tool = pytest.mark.tool
 needs_freefem = pytest.mark.skipif(shutil.which("FreeFem++") is None, reason="FreeFem++ not installed")

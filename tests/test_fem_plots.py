@@ -1,11 +1,11 @@
-"""FEM plots (workflow_scripts/fem_plots.py) from synthetic stage tables: 2-D and 3-D layouts."""
+"""FEM plots (workflow_scripts/fem/plots.py) from synthetic stage tables: 2-D and 3-D layouts."""
 import json
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from workflow_scripts import fem_plots
+from workflow_scripts.fem import plots as fem_plots
 
 
 def _tables(folder, widths, times):

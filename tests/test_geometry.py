@@ -1,6 +1,5 @@
 """Generated machine geometry: dimensions (Mazor Table 1), topology, orientation, volumes, z2."""
 import math
-
 from pathlib import Path
 
 import meshio
@@ -8,8 +7,8 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from workflow_scripts import geometry as G
-from workflow_scripts.config import load_config
+from workflow_scripts.common.config import load_config
+from workflow_scripts.geometry import machine as G
 
 
 @pytest.fixture(scope="module")
@@ -232,7 +231,7 @@ def test_geometry_rule_via_snakemake(tmp_path):
     # The real workflow builds the rule's declared outputs and they are valid meshes.
     from tests.rule_harness import run_rule
 
-    run_rule(["geometry", "dem_geometry"], tmp_path, scene="ci", allowed_rules=["geometry", "dem_geometry"])
+    run_rule(["geometry_fem", "geometry_dem"], tmp_path, scene="ci", allowed_rules=["geometry_fem", "geometry_dem"])
     out = tmp_path / "results" / "ci" / "geometry"
     for path in G.output_files(out):
         assert Path(path).stat().st_size > 0, path

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from workflow_scripts import inlet
-from workflow_scripts.config import load_config
+from workflow_scripts.common.config import load_config
+from workflow_scripts.feed import inlet_field as inlet
 
 
 @pytest.fixture

@@ -1,4 +1,4 @@
-"""Johanson rolling theory (workflow_scripts/johanson.py), its stage and the FEM cross-check.
+"""Johanson rolling theory (workflow_scripts/johanson/theory.py), its stage and the FEM cross-check.
 
 Tolerances: the model is closed-form plus smooth quadratures evaluated to round-off, so
 identities hold to ~1e-12; comparisons against an independent scipy integration use the
@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 from scipy.integrate import quad, solve_ivp
 
-from workflow_scripts import johanson as J
+from workflow_scripts.johanson import theory as J
 
 DIAMETER = 0.10   # m, Komarek B050H (Mazor Table 1)
 WIDTH = 0.038     # m
@@ -185,9 +185,9 @@ def test_mass_balance_and_screw_constant():
 # ------------------------------------------------------------------------- stage on the real material
 @pytest.fixture(scope="module")
 def analytical_result():
-    from workflow_scripts.config import load_config
-    from workflow_scripts.johanson_stage import die_compaction_law, run_model
-    from workflow_scripts.validation import validate_config
+    from workflow_scripts.common.config import load_config
+    from workflow_scripts.common.validation import validate_config
+    from workflow_scripts.johanson.operating_point import die_compaction_law, run_model
 
     cfg = validate_config(load_config("analytical"))
     law, meta = die_compaction_law(cfg)
@@ -239,10 +239,10 @@ def test_process_speed_sweep_scales_with_speed_ratio(analytical_result):
 
 def test_infeasible_feed_is_refused_with_numbers():
     # The base uniform velocity (1 cm/s) over the 6 x 6 cm inlet needs rho_gap >> 1.
-    from workflow_scripts.config import load_config
-    from workflow_scripts.johanson_stage import die_compaction_law, run_model
-    from workflow_scripts.mass_balance import FeedRejected
-    from workflow_scripts.validation import validate_config
+    from workflow_scripts.common.config import load_config
+    from workflow_scripts.common.validation import validate_config
+    from workflow_scripts.fem.balance import FeedRejected
+    from workflow_scripts.johanson.operating_point import die_compaction_law, run_model
 
     cfg = validate_config(load_config("analytical", {"feed": {"uniform_velocity": 0.01}}))
     law, meta = die_compaction_law(cfg)
@@ -280,7 +280,7 @@ def test_analytical_scene_dag_runs_only_johanson(tmp_path):
 
 
 # ----------------------------------------------------------------------- crosscheck pure functions
-from workflow_scripts import crosscheck as C
+from workflow_scripts.johanson import crosscheck as C
 
 
 def test_mean_roll_profile_averages_window_and_rolls():
@@ -360,8 +360,8 @@ def test_crosscheck_recovers_johanson_from_a_johanson_profile(analytical_result,
 
 
 def test_config_rules_refuse_bad_johanson_settings():
-    from workflow_scripts.config import load_config
-    from workflow_scripts.validation import ConfigError, validate_config
+    from workflow_scripts.common.config import load_config
+    from workflow_scripts.common.validation import ConfigError, validate_config
 
     with pytest.raises(ConfigError, match=r"johanson.effective_friction_angle_deg = 20.0: must exceed .* 21.8"):
         validate_config(load_config("analytical", {"johanson": {"effective_friction_angle_deg": 20.0}}))

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from workflow_scripts import keys
+from workflow_scripts.bridge import keys
 
 
 def grid(n_x, n_y, x0=-0.02, x1=0.02, y0=-0.015, y1=0.015):

@@ -1,11 +1,10 @@
 """Reproducible reruns (issue: batch sweeps and reruns), checked through Snakemake itself."""
 import hashlib
 import os
-from pathlib import Path
 import shutil
+from pathlib import Path
 
 import pytest
-
 from rule_harness import dry_run, planned_jobs, run_rule, run_snakemake
 
 pytestmark = pytest.mark.tool
@@ -38,25 +37,25 @@ def test_changed_downstream_parameter_reruns_only_downstream(tmp_path):
     plan = dry_run(tmp_path, scene="analytical", overrides={"johanson": {"profile_points": 150}})
     jobs = set(planned_jobs(plan.stdout))
     # the model and its plots rerun, and the provenance record of the changed config; nothing else
-    assert jobs == {"johanson_model", "johanson_plots", "provenance", "all"}, jobs
+    assert jobs == {"johanson_model", "johanson_plots", "provenance_record", "all"}, jobs
 
 
 FIXTURE = Path(__file__).resolve().parent / "fixtures" / "dem_ci"
-DEM_CHAIN = {"dem_geometry", "dem", "bridge_steady_state", "bridge_coarse_grain", "bridge_phase_average",
+DEM_CHAIN = {"geometry_dem", "dem_run", "bridge_steady_state", "bridge_coarse_grain", "bridge_phase_average",
              "bridge_profile", "bridge_regrid"}
 
 
 def test_changed_fem_gap_or_friction_reruns_the_fem_and_never_the_dem(tmp_path):
     # the ci DEM chain up to the FEM inlet, with the committed real DEM output standing in for the
     # LIGGGHTS run (copied after the DEM machine was built, so it is up to date for Snakemake)
-    run_rule(["dem_geometry"], tmp_path, scene="ci", allowed_rules=["dem_geometry"])
+    run_rule(["geometry_dem"], tmp_path, scene="ci", allowed_rules=["geometry_dem"])
     dem = tmp_path / "results" / "ci" / "dem"
     shutil.copytree(FIXTURE, dem)
     for path in [dem, *dem.rglob("*")]:     # newer than the machine it was made with
         os.utime(path)
     target = ["results/ci/fem/mass_balance.json", "results/ci/bridge/fig9_mean_velocity_z.png"]
-    run_rule(target, tmp_path, scene="ci", allowed_rules=sorted(DEM_CHAIN - {"dem", "dem_geometry"})
-             + ["inlet_velocity", "fem_mass_balance", "geometry"])
+    run_rule(target, tmp_path, scene="ci", allowed_rules=sorted(DEM_CHAIN - {"dem_run", "geometry_dem"})
+             + ["feed_inlet", "fem_mass_balance", "geometry_fem"])
     assert planned_jobs(dry_run(tmp_path, target, scene="ci").stdout) == {}
     for change in ({"geometry": {"rolls": {"gap": 0.008}}}, {"fem": {"friction_roll": 0.3}}):
         jobs = set(planned_jobs(dry_run(tmp_path, scene="ci", overrides=change).stdout))

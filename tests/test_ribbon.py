@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from workflow_scripts import ribbon
+from workflow_scripts.ribbon import assemble as ribbon
 
 
 def _signal(period=1.25, phase=0.3, n_periods=8, dt=0.05, noise=0.0, seed=1):

@@ -3,8 +3,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from workflow_scripts.steady_state import (SteadyStateError, analyse, first_steady_index, next_period_start,
-                                           throughput_table, centred_mean)
+from workflow_scripts.bridge.throughput import (
+    SteadyStateError,
+    analyse,
+    centred_mean,
+    first_steady_index,
+    next_period_start,
+    throughput_table,
+)
 
 PERIOD = 1.25      # s, T_S at 48 rpm
 DT = 0.01          # s, output interval
@@ -107,8 +113,9 @@ def test_bad_tables_are_refused():
 
 def test_stage_leaves_a_diagnostic_plot_when_refusing(tmp_path):
     import json
-    from workflow_scripts import bridge_steady_state
-    from workflow_scripts.config import load_config
+
+    from workflow_scripts.bridge import steady_state as bridge_steady_state
+    from workflow_scripts.common.config import load_config
 
     t = np.arange(1, 1501) * DT
     frame = pd.concat([pd.DataFrame({"time": t, "station": n, "z": z, "count": 1, "mean_vz": 0.01,
@@ -123,8 +130,8 @@ def test_stage_leaves_a_diagnostic_plot_when_refusing(tmp_path):
 
 
 def test_config_check_refuses_a_record_that_cannot_hold_the_aligned_turns():
-    from workflow_scripts.config import load_config
-    from workflow_scripts.validation import check_bridge_window
+    from workflow_scripts.common.config import load_config
+    from workflow_scripts.common.validation import check_bridge_window
 
     assert check_bridge_window(load_config("ci")) == []
     # ci records [0.40, 1.65] s: with t* = 0 on whole multiples of T_S the first turn would be

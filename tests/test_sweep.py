@@ -1,9 +1,14 @@
 """Batch sweeps: table parsing, stage sharing by config hash, and the DAG Snakemake plans."""
 import pytest
-
 from rule_harness import dry_run, planned_jobs
-from workflow_scripts.config import load_config
-from workflow_scripts.sweep import case_config, read_sweep_table, stage_dirs, stage_key
+
+from workflow_scripts.common.config import load_config
+from workflow_scripts.sweep.cases import (
+    case_config,
+    read_sweep_table,
+    stage_dirs,
+    stage_key,
+)
 
 
 def test_table_cells_keep_their_types_and_nest(tmp_path):

@@ -5,9 +5,13 @@ import sys
 
 import pytest
 
-from workflow_scripts.config import SCENES_DIR, load_config
-from workflow_scripts.validation import (ConfigError, rayleigh_timestep, roll_meets_wall_z,
-                                         validate_config)
+from workflow_scripts.common.config import SCENES_DIR, load_config
+from workflow_scripts.common.validation import (
+    ConfigError,
+    rayleigh_timestep,
+    roll_meets_wall_z,
+    validate_config,
+)
 
 SCENES = sorted(p.stem for p in SCENES_DIR.glob("*.yaml"))
 
@@ -73,7 +77,7 @@ def test_roll_wall_meeting_point_matches_table3():
 def test_validation_cli_reports_one_line_and_no_traceback(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("operation:\n  screw_rpm: -48\n")
-    proc = subprocess.run([sys.executable, "-m", "workflow_scripts.validation", str(bad)],
+    proc = subprocess.run([sys.executable, "-m", "workflow_scripts.common.validation", str(bad)],
                           capture_output=True, text=True)
     assert proc.returncode == 1
     assert "Traceback" not in proc.stderr

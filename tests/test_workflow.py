@@ -4,9 +4,9 @@ import json
 import numpy as np
 import pytest
 import yaml
-
 from rule_harness import REPO, dry_run, run_rule, run_snakemake
-from workflow_scripts.inlet import read_inlet_velocity
+
+from workflow_scripts.feed.inlet_field import read_inlet_velocity
 
 pytestmark = pytest.mark.tool
 

@@ -1,0 +1,163 @@
+"""Stage: Keys bicubic regrid of the phase-averaged ⟨v_z⟩ onto the FEM inlet nodes (Eqs. 13-14).
+
+Input ``bridge/cg_phase_average.npz`` (and ``bridge/steady_state.json`` for the DEM throughput).
+The FEM inlet node set is :func:`workflow_scripts.feed.inlet_field.fem_inlet_nodes` (the one definition the
+FEM mesh also uses); the file is written by :func:`workflow_scripts.feed.inlet_field.write_inlet_velocity`:
+``bridge/inlet_velocity_dem.txt`` + ``bridge/inlet_velocity_dem.json``. The sidecar records the
+outside/masked policy (see :mod:`workflow_scripts.bridge.keys`), the phase sampling, and the DEM inlet
+solid fraction next to the FEM inlet relative density (DESIGN §6), plus the solid volume flow the
+DEM measured at z1 against the one the FEM inlet will impose (ρ_in ∫ v_z dA), so a mismatch is
+visible. Plot: ``bridge/fig13_inlet_regrid.png`` (CG field and FEM inlet field at t* = 0).
+
+Standalone::
+
+    python -m workflow_scripts.bridge.regrid --scene ci --average results/ci/bridge/cg_phase_average.npz \
+        --steady results/ci/bridge/steady_state.json --out results/ci/bridge/inlet_velocity_dem.txt
+"""
+# No `from __future__` import here: Snakemake's script: directive prepends its preamble to this file.
+import argparse
+import json
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from workflow_scripts.bridge.keys import regrid, regrid_metadata
+from workflow_scripts.common.atomic import read_npz, savefig_atomic
+from workflow_scripts.common.entry import run_stage
+from workflow_scripts.feed.inlet_field import (
+    fem_inlet_nodes,
+    inlet_flow_rate,
+    plane_strain_inlet_velocity,
+    write_inlet_velocity,
+)
+
+
+def source_mask(avg: dict, min_solid_fraction: float) -> np.ndarray:
+    """CG nodes the regrid treats as undefined (n_phases, ny, nx): the CG mask (no particle within D)
+    and, if ``min_solid_fraction`` > 0, nodes whose CG solid fraction is below it.
+
+    Why the threshold (``regrid.min_solid_fraction``): at a free surface the CG velocity ⟨p_z⟩/⟨ρ⟩
+    is the mean of a few loose, fast particles. It carries little solid flux in the DEM, but the FEM
+    imposes it on bulk powder at the inlet relative density, so a loose fringe becomes a jet. Masked
+    nodes then follow ``regrid.outside_policy`` like the empty ones.
+    """
+    mask = np.asarray(avg["mask"], bool)
+    if min_solid_fraction > 0.0:
+        mask = mask | (np.asarray(avg["solid_fraction"], float) < min_solid_fraction)
+    return mask
+
+
+def regrid_inlet(cfg: Mapping, avg: dict, meta: dict, steady: Mapping | None = None):
+    """(nodes, phase times, v_z (n_phases, n_nodes), period, metadata) for the inlet file."""
+    policy = cfg["regrid"]["outside_policy"]
+    dim = int(cfg["fem"]["dimension"])
+    nodes = fem_inlet_nodes(cfg)
+    vz_cg = avg["velocity"][:, 2]
+    mask = source_mask(avg, float(cfg["regrid"].get("min_solid_fraction", 0.0)))
+    # plane strain: regrid onto the 3-D inlet grid, then the flow per roll width across x
+    # (inlet.plane_strain_inlet_velocity: the 2-D gap then obeys the 3-D mass balance)
+    vz, info = regrid(vz_cg, mask, avg["x"], avg["y"], fem_inlet_nodes(cfg, dimension=3), policy)
+    if dim == 2:
+        vz = plane_strain_inlet_velocity(vz, cfg)
+    period = float(meta["period"])
+    solid = avg["solid_fraction"]
+    masked = info.pop("masked_source_nodes")
+    md = {"source": "dem", **regrid_metadata(policy), **info,
+          "masked_source_nodes_max": int(max(masked)),
+          "min_solid_fraction": float(cfg["regrid"].get("min_solid_fraction", 0.0)),
+          "sparse_source_nodes_max": int((mask & ~np.asarray(avg["mask"], bool)).sum(axis=(1, 2)).max()),
+          "phase_sampling": meta.get("phase_sampling"), "turns": meta.get("turns"),
+          "t_record_start": meta.get("t_record_start"), "cg_width": meta.get("cg_width"),
+          "screw_angle_at_phase_zero": meta.get("screw_angle_at_phase_zero"),
+          "dem_inlet_solid_fraction_mean": float(np.mean(solid)),
+          "dem_inlet_solid_fraction_range": [float(np.min(solid)), float(np.max(solid))],
+          "fem_inlet_relative_density": float(cfg["fem"]["inlet_relative_density"]),
+          "dimension": dim}
+    if dim == 2:
+        md["plane_strain_inlet"] = ("flow per roll width: v(y) = (1/w_R) * integral of the 3-D regridded v_z "
+                                    "over x at z1 (inlet.plane_strain_inlet_velocity)")
+    # Solid volume flux through the CG square, ∫ ⟨p_z⟩/ρ_s dA (midpoint rule on the nodes): the DEM's
+    # own inflow seen by the CG, to compare with the measured throughput at z1 (mass conservation).
+    if "momentum" in avg:
+        cell = float(meta["grid"]["dx"]) * float(meta["grid"]["dy"])
+        rho_s = float(cfg["dem"]["particle"]["density"])
+        md["cg_solid_flux_z1"] = float(avg["momentum"][:, 2].sum(axis=(1, 2)).mean() * cell / rho_s)
+    if steady is not None and "z1" in steady.get("stations", {}):
+        md["dem_solid_flow_z1"] = float(steady["stations"]["z1"]["V_steady"]) / float(steady["interval"])
+    if dim == 3:
+        flow = inlet_flow_rate(nodes, vz, cfg)                       # m³/s of bulk per phase
+        md["fem_solid_inflow"] = float(cfg["fem"]["inlet_relative_density"]) * float(flow.mean())
+        md["fem_bulk_inflow_range"] = [float(flow.min()), float(flow.max())]
+        if "dem_solid_flow_z1" in md:
+            md["fem_over_dem_solid_flow"] = md["fem_solid_inflow"] / md["dem_solid_flow_z1"]
+    return nodes, avg["phase_time"], vz, period, md
+
+
+def plot_fig13(avg: dict, nodes: np.ndarray, vz: np.ndarray, cfg: Mapping, path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    mask = source_mask(avg, float(cfg["regrid"].get("min_solid_fraction", 0.0)))
+    cg = np.ma.masked_array(avg["velocity"][0, 2] * 100, mask=mask[0] | ~np.isfinite(avg["velocity"][0, 2]))
+    both = np.concatenate([cg.compressed(), vz[0] * 100])
+    lo, hi = float(both.min()), float(both.max())
+    if hi - lo < 1e-6 * max(abs(hi), abs(lo), 1e-12):      # a uniform field: show it as one colour
+        lo, hi = lo - 0.01 * abs(lo) - 1e-9, hi + 0.01 * abs(hi) + 1e-9
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), dpi=120, layout="constrained")
+    im = axes[0].pcolormesh(avg["x"] * 100, avg["y"] * 100, cg, shading="nearest", vmin=lo, vmax=hi)
+    axes[0].set_title("a) CG ⟨v_z⟩, t* = 0 (masked: blank)" if not float(cfg["regrid"].get("min_solid_fraction", 0.0))
+                      else f"a) CG ⟨v_z⟩, t* = 0 (masked or solid fraction < {cfg['regrid']['min_solid_fraction']:g}: blank)",
+                      fontsize=10)
+    if int(cfg["fem"]["dimension"]) == 3:
+        nx, ny = int(cfg["fem"]["mesh"]["inlet_nx"]), int(cfg["fem"]["mesh"]["inlet_ny"])
+        axes[1].pcolormesh(nodes[:nx, 0] * 100, nodes[::nx, 1] * 100, vz[0].reshape(ny, nx) * 100,
+                           shading="nearest", vmin=lo, vmax=hi)
+        axes[1].set_title(f"b) FEM inlet, {nx} x {ny} nodes ({cfg['regrid']['outside_policy']})", fontsize=10)
+    else:
+        axes[1].plot(nodes[:, 1] * 100, vz[0] * 100, "o-", ms=3)
+        axes[1].set_xlabel("y [cm]")
+        axes[1].set_ylabel(r"$v_z$ at t* = 0 [cm/s]")
+        axes[1].grid(alpha=0.3)
+        axes[1].set_title("b) FEM inlet (plane strain: flow per roll width across x)")
+    for ax in axes[: 2 if int(cfg["fem"]["dimension"]) == 3 else 1]:
+        ax.set_aspect("equal")
+        ax.set_xlabel("x [cm]")
+        ax.set_ylabel("y [cm]")
+    fig.colorbar(im, ax=axes, label=r"$v_z$ [cm/s]", shrink=0.85)
+    savefig_atomic(fig, path)
+    plt.close(fig)
+
+
+def run(cfg: Mapping, average_npz, steady_json, out_txt, fig_png) -> dict:
+    avg, meta = read_npz(average_npz)
+    steady = json.loads(Path(steady_json).read_text()) if steady_json else None
+    nodes, times, vz, period, md = regrid_inlet(cfg, avg, meta, steady)
+    write_inlet_velocity(out_txt, nodes, times, vz, period, md)
+    plot_fig13(avg, nodes, vz, cfg, fig_png)
+    return md
+
+
+def main(argv: list[str] | None = None) -> int:
+    from workflow_scripts.common.config import load_config
+
+    ap = argparse.ArgumentParser(description="Keys bicubic regrid of the CG inlet velocity onto the FEM nodes.")
+    ap.add_argument("--scene", action="append", default=[], help="scene name or overlay YAML (repeatable)")
+    ap.add_argument("--average", required=True, help="cg_phase_average.npz")
+    ap.add_argument("--steady", default=None, help="steady_state.json (for the throughput comparison)")
+    ap.add_argument("--out", required=True, help="output inlet_velocity_dem.txt")
+    args = ap.parse_args(argv)
+    cfg = load_config(*args.scene)
+    out = Path(args.out)
+    md = run(cfg, args.average, args.steady, out, out.with_name("fig13_inlet_regrid.png"))
+    print(f"wrote {out}: {md['n_targets']} nodes, {md['n_outside']} outside the CG square, policy {md['policy']}")
+    return 0
+
+
+def from_snakemake(smk) -> None:
+    run(smk.config, smk.input.average, smk.input.steady, smk.output.inlet, smk.output.fig13)
+
+
+if __name__ == "__main__":
+    run_stage(globals(), from_snakemake, main)

@@ -1,0 +1,38 @@
+"""Version probes of the external tools, one place for all of them (provenance, run records)."""
+import re
+import subprocess
+
+
+def _output(cmd: list[str], timeout: float = 30) -> str:
+    """stdout + stderr of ``cmd`` ('' if it cannot run): a probe never fails the stage."""
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL)
+        return proc.stdout + proc.stderr
+    except (OSError, subprocess.SubprocessError):
+        return ""
+
+
+def liggghts_version() -> str:
+    """The version LIGGGHTS prints for ``-h`` (e.g. '3.8.0'), or 'not installed'."""
+    m = re.search(r"LIGGGHTS \(Version ([^,)]+)", _output(["liggghts", "-h"]))
+    return m.group(1).strip() if m else "not installed"
+
+
+def freefem_version() -> str:
+    """The version FreeFEM prints when run without a script (the Debian 4.11 package says 4.9)."""
+    m = re.search(r"version\s+([0-9.]+)", _output(["FreeFem++"]))
+    return m.group(1) if m else "not installed"
+
+
+def debian_package_version(name: str) -> str:
+    """The installed version of Debian package ``name``, or 'not installed'."""
+    out = _output(["dpkg-query", "-W", "-f=${Version}", name]).strip()
+    return out if out and "no packages" not in out else "not installed"
+
+
+def git_state(repo) -> dict:
+    """Commit and dirty flag of the checkout at ``repo`` (tracked files only)."""
+    commit = _output(["git", "-C", str(repo), "rev-parse", "HEAD"]).strip()
+    status = _output(["git", "-C", str(repo), "status", "--porcelain", "--untracked-files=no"])
+    return {"commit": commit if re.fullmatch(r"[0-9a-f]{40}", commit) else "unknown",
+            "dirty": bool(status.strip())}
