@@ -18,7 +18,7 @@ help:
 	@echo "make test     install what is missing, run the whole test suite"
 	@echo "make run SCENE=<name> CORES=<n>   run any scene in config/scenes/"
 	@echo "make validate SCENE=<name>        check a scene's config, run nothing"
-	@echo "make lint     snakemake --lint"
+	@echo "make lint     snakemake --lint, snakefmt --check, ruff (part of make test)"
 
 setup: system-packages venv
 
@@ -55,15 +55,18 @@ run: setup
 	$(VENV)/bin/snakemake --configfile config/scenes/$(SCENE).yaml --cores $(CORES) --printshellcmds
 
 # pytest exits 5 when it collects no tests: report that as a failure, never as a pass.
-test: setup
+test: setup lint
 	@$(VENV)/bin/python -m pytest -ra; rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi; exit $$rc
 
 validate: venv
-	$(VENV)/bin/python -m workflow_scripts.validation $(SCENE)
+	$(VENV)/bin/python -m workflow_scripts.common.validation $(SCENE)
 
+# The workflow's own lint, the Snakemake formatter and ruff (pyflakes, import order): see pyproject.toml.
 lint: venv
 	$(VENV)/bin/snakemake --lint --configfile config/scenes/$(SCENE).yaml
+	$(VENV)/bin/snakefmt --check Snakefile rules/
+	$(VENV)/bin/ruff check workflow_scripts tests bench
 
 clean-results:
 	rm -rf results/$(SCENE) .snakemake/metadata

@@ -22,10 +22,10 @@ if SWEEP_TABLE:
 
     # Here, not in rules/sweep.smk: a default target set inside an included file does not count.
     rule sweep_all:
+        default_target: True
         input:
             rules.sweep_summary.output,
             [f"results/{SCENE}/{name}/provenance/versions.json" for name in SWEEP_CONFIGS],
-        default_target: True
 
 else:
 
@@ -40,6 +40,6 @@ else:
     include: "rules/ribbon.smk"
 
     rule all:
+        default_target: True
         input:
             default_targets(),
-        default_target: True

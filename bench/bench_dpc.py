@@ -4,7 +4,7 @@
 
 Prints (and writes) wall times per elastic and per plastic update in Python and FreeFEM, the
 Python closed-die path per step, and the FreeFEM closed-die case against its step count with its
-error against the step-converged Python curve (run time against error, DESIGN §9).
+error against the step-converged Python curve (run time against error, docs/method.md §9).
 """
 import argparse
 import json

@@ -1,4 +1,4 @@
-"""Mesh-refinement study of the plane-strain FEM (DESIGN §9): roll pressure at the gap and gap density
+"""Mesh-refinement study of the plane-strain FEM (docs/method.md §9): roll pressure at the gap and gap density
 on three meshes, each dividing the element size by --ratio (inlet_ny - 1 and fem.mesh.n_axial scaled),
 and the observed order p = log(|f1 - f2| / |f2 - f3|) / log(ratio) with the Richardson limit.
 
@@ -16,15 +16,9 @@ Runs serially (one FreeFEM at a time); wall time, DOFs, iterations and convergen
 recorded per level, so a level whose spin-up did not reach mass balance is visible in the table
 (its numbers are not a converged solution and the order is then reported as not meaningful).
 The quantities are those of the spin-up's steady state (the uniform-feed scene runs fem.time.mode
-steady), because the recorded physical-time run leaves it (issue #9, tests/test_fem2d_steady.py).
-41 x 64 did not finish within the 8-minute cap of a single run (62 spin-up steps in 7 min, session 2),
-and 7 x 8 is too coarse (its spin-up leaves (0, 1)); hence the 1.5-ratio sequence 9 x 12, 13 x 18,
-19 x 27. Measured 2026-12-13 on the loaded 2-core VM (corner cap flow, frictionless chamber walls,
-slip regularisation 1e-3, tolerance 2e-4): 986 / 2150 / 4810 velocity DOFs; gap pressure 19.76 /
-19.01 / 18.57 MPa (order 1.3, limit 17.9 MPa); gap density 0.57247 / 0.56977 / 0.56950 (order 5.7,
-limit 0.56947); the pointwise peak (20.86 / 19.91 / 20.06 MPa) and the roll force (127.2 / 114.8 /
-115.9 kN/m) have no order. With the associated cap flow the gap pressure does not converge (21.0 /
-18.0 / 14.2 MPa; fem.cap_flow_rule in config/config.yaml).
+steady), because the recorded physical-time run leaves it (tests/test_fem2d_steady.py).
+The default sequence is 9 x 12, 13 x 18, 19 x 27 (ratio 1.5): 7 x 8 is too coarse (its spin-up
+leaves (0, 1)) and 41 x 64 takes more than 8 minutes. Results: docs/verification.md.
 """
 import argparse
 import json

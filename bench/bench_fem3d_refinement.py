@@ -1,4 +1,4 @@
-"""Mesh-refinement study and cost benchmark of the 3-D FEM (DESIGN §9, issue #6) on the uniform feed.
+"""Mesh-refinement study and cost benchmark of the 3-D FEM (docs/method.md §9) on the uniform feed.
 
     python bench/bench_fem3d_refinement.py [--levels 3] [--ratio 1.5] [--element P1b] [--out results/bench/fem3d_refinement.csv]
     python bench/bench_fem3d_refinement.py --mesh 5x7x8 --mesh 6x8x10 --mesh 7x10x12      # explicit meshes
@@ -18,88 +18,8 @@ p = log(|f1 - f2| / |f2 - f3|) / log(ratio) and the Richardson limit. A level th
 as such (its numbers are no solution; the order is then not reported). --vtk-every N writes
 vtk/spinup_NNNN.vtu every N spin-up steps (fem.output.spinup_vtk_every).
 ``--straight`` runs the chamber without the side-wall taper (the case that converges today).
-CI runs only the coarsest level, in tests/test_fem3d_uniform.py. Measured (2026-12-13, 2-core VM
-shared with two other FreeFEM users, tapered chamber, P2, solve.idp before the 20:58 Anderson change):
-
-  mesh         tetrahedra  velocity DOFs  spin-up steps  wall    gap density  gap pressure  peak      roll force
-  5 x 7 x 8     1200        6651           78              47 s  0.56944      22.73 MPa     25.3 MPa  5490 N
-  6 x 8 x 10    2100       11115          230             274 s  0.56786      21.85 MPa     40.3 MPa  6201 N
-  7 x 10 x 12   4050       20541           42             195 s  0.56779      20.99 MPa     28.8 MPa  5380 N
-  8 x 12 x 14   6545       32298          not converged: mass out / in 0.960 -> 0.963 over steps 28-36
-  9 x 13 x 16   9120       44253          not converged: mass out / in 0.952 at step 21, 0.913 at 26, falling
-  10 x 15 x 18 13860       66069          not converged after 25 min (53 steps: gap density 0.49,
-                                          mass out 86 % of in, steps rejected)
-
-Three converged levels (5 x 7 x 8, 6 x 8 x 10, 7 x 10 x 12; ratios 1.205, 1.245 from the tetrahedra):
-gap pressure order 0.95, Richardson limit 17.3 MPa; gap density 0.56944 / 0.56786 / 0.56779 (the last
-difference, 1.4e-4 relative, is at the spin-up tolerance 1e-3: converged, its "order" 16 means nothing);
-peak pressure and roll force are not monotone (6 x 8 x 10 is 40 % / 15 % above its neighbours) and have
-no order. These three are not a clean refinement sequence (ratios ~1.2, one level an outlier), and no
-finer mesh converges. Why (issue #6): from ~6500 tetrahedra the tapered chamber (z1..z2) keeps
-compacting instead of passing the feed on: mass accumulates there (10 x 15 x 18, steps 8 -> 16: chamber
-+3.6 g, the dilated roll zone downstream -1.4 g) while the gap density falls. The densest cells sit on the re-entrant
-edge where the 37 deg side-wall taper meets the cheek plates (|x| = w_R/2, z = z2, all y), and they
-compact more on every finer mesh (spin-up step 16: rho 0.61 / p 13.6 MPa at 7 x 10 x 12, 0.74 / 27 MPa
-at 10 x 15 x 18; step 20: 0.72 at 8 x 12 x 14, 0.79 at 9 x 13 x 16). Not the pseudo-time stepping (the
-steady state does not depend on it; spinup_far_tolerance 1e-4 follows the same path), not the mesh's
-mirror symmetry (9 x 13 x 16, even cell counts, drifts like the others); a C1 fillet of the taper into
-the cheek plates (half the taper length) made it worse (8 x 12 x 14: out / in 0.888 at step 33, densest
-cells 0.91 on the taper / chamber-wall edge). A softer wall penalty (fem.solver.contact_penalty 100)
-halves the edge compaction (step 20: rho 0.62 / 15 MPa) but still stalls (out / in 0.979 from step 46,
-12 Picard maps a step instead of 1-2). Frictionless cheek plates (fem.friction_cheek 0) remove it:
-8 x 12 x 14 then converges in 50 steps. So the cause is the cheek-plate Coulomb friction where the
-cheek plates begin, at that edge. Likely mechanism (not measured directly): the friction's normal
-pressure is the penalty reaction (forms.idp DECISION), and the two-sided penalties of both faces pin
-u_x = u_z = 0 on the edge, so that reaction concentrates there more on every finer mesh (the softer
-penalty's effect fits). With fem.friction_cheek 0 (--overlay):
-
-  mesh         tetrahedra  velocity DOFs  spin-up steps  wall    gap density  gap pressure  peak      roll force
-  5 x 7 x 8     1200        6651           35              32 s  0.56917      22.63 MPa     26.4 MPa  5503 N
-  7 x 10 x 12   4050       20541           46             145 s  0.56869      21.56 MPa     29.4 MPa  5339 N
-  8 x 12 x 14   6545       32298           50             253 s  0.56867      20.04 MPa     29.1 MPa  5256 N
-  10 x 15 x 18 13860       66069           56             728 s  0.56876      17.59 MPa     28.6 MPa  5099 N
-
-Ratio 1.5 (5 x 7 x 8, 7 x 10 x 12, 10 x 15 x 18; 1.5, 1.507 from the tetrahedra), all converged: the gap
-density converges (0.56917 / 0.56869 / 0.56876, 1.0 % below the balance 0.57447; the differences, 5e-4
-and 7e-5, change sign at the spin-up tolerance: no order, converged to ~1e-4); the gap pressure does
-not (-1.1, then -4.0 MPa: observed order -3.2; the associated rule's free-outlet section mean keeps
-falling, as in 2-D, config/config.yaml fem.cap_flow_rule); the peak pressure is not monotone (+11 %,
--2.8 %; no order); the roll force falls by 3.0 % and then 4.5 % (order -0.9): not converged. (With
-8 x 12 x 14, 253 s, 50 steps, as the third level: 0.56867, 20.04 MPa, 29.1 MPa, 5256 N.)
-The tables above predate the fix. Since commit 3a42072 the fixed walls' friction normal pressure is
-the penalty reaction capped at p + 2/3 q_yield (freefem/compaction3d/forms.idp DECISION), and the
-study runs with the scene's cheek friction (0.4). Measured (2-core VM beside one other FreeFEM run,
---ratio 1.5):
-
-  mesh         tetrahedra  velocity DOFs  spin-up steps  wall     gap density  gap pressure  peak      roll force
-  5 x 7 x 8     1200        6651           45               43 s  0.56947      22.74 MPa     25.6 MPa  5495 N
-  7 x 10 x 12   4050       20541           54              204 s  0.56878      21.63 MPa     28.2 MPa  5306 N
-  10 x 15 x 18 13860       66069           90             1071 s  0.56890      17.83 MPa     27.9 MPa  5088 N
-  (8 x 12 x 14  6545       32298           71              364 s  0.56884      20.36 MPa     28.2 MPa  5238 N)
-
-All converge (seconds per linear solve 0.083 / 0.58 / 2.7). The gap density converges to ~2e-4, 1.0 %
-below the balance 0.57447 (differences 6.9e-4 then -1.1e-4: the sign change is at the spin-up
-tolerance, no order). The peak pressure changes by +10 % then -0.8 %. The gap pressure (-1.1, then
--3.8 MPa: observed order -3.0) and the roll force (-3.4 %, then -4.1 %: order -0.35) do not converge
-on these meshes, as without cheek friction: the free-outlet section mean of the associated cap flow
-keeps falling with refinement (2-D: config/config.yaml fem.cap_flow_rule). Open: that trend.
-The oscillating sequences, by Celik et al. 2008's apparent order for s = -1
-(convergence.apparent_order, cell-size ratios 1.5 / 1.507): gap density 4.3, peak
-pressure 5.3, i.e. the oscillation shrinks by 5.8x (density) and 8.7x (peak) per refinement; the
-monotone ones: gap pressure -3.0, roll force -0.32 (growing differences).
-Since session 7 the cap is the mean stress p (forms.idp DECISION). Rerun (--ratio 1.5, beside
-`make demo` and the CI suite):
-
-  mesh         tetrahedra  velocity DOFs  spin-up steps  wall     gap density  gap pressure  peak      roll force
-  5 x 7 x 8     1200        6651           40               44 s  0.56937      22.70 MPa     26.37 MPa 5507 N
-  7 x 10 x 12   4050       20541           49              164 s  0.56883      21.45 MPa     29.14 MPa 5338 N
-  10 x 15 x 18 13860       66069           60              774 s  0.56878      17.77 MPa     28.49 MPa 5100 N
-
-(0.071 / 0.34 / 2.5 s per linear solve; mass in = out to 0.09 % on all three.) The gap density now
-converges monotonically: observed order 5.9, Richardson limit 0.56878, 1.0 % below the balance; its
-last difference (5e-5) is at the spin-up tolerance, so the order says "converged", not an asymptotic
-rate. The peak pressure oscillates (+10.5 %, -2.2 %): apparent order 3.6 (Celik, s = -1). The gap
-pressure (order -2.7) and the roll force (-0.86) still do not converge: the open free-outlet trend.
+CI runs only the coarsest level, in tests/test_fem3d_uniform.py. Results (tables for the current
+wall-friction model, what converges and what does not): docs/verification.md.
 """
 import argparse
 import json

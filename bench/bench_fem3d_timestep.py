@@ -1,9 +1,9 @@
-"""Time-step study of the 3-D FEM's periodic run (issue #6 "two time steps"), on the uniform-feed scene's mesh.
+"""Time-step study of the 3-D FEM's periodic run, on the uniform-feed scene's mesh.
 
     python bench/bench_fem3d_timestep.py [--steps-per-period 25 50] [--amplitude 0.5] [--out results/bench/fem3d_timestep.csv]
 
 The uniform-feed-3d scene (tapered chamber, coarsest mesh) fed by the analytic rotating lobe
-(feed.source analytic, DESIGN §8) of the same mean velocity, so the spin-up reaches the uniform
+(feed.source analytic, docs/method.md §8) of the same mean velocity, so the spin-up reaches the uniform
 feed's steady state (the lobe's period mean is uniform) and the periodic run then carries the
 screw-period variation across the width. One run per time step T_S / n (n from --steps-per-period),
 each in fem.time.mode periodic: spin-up, transient screw periods until the gap series repeat
@@ -16,34 +16,8 @@ between consecutive time steps is the time-discretisation error estimate of the 
 density step is first-order implicit: the change between T/n and T/2n is about the error of T/n).
 Runs serially (one FreeFEM at a time).
 
-Measured (2026-12-13, 2-core VM shared with one other run, P2, 5 x 7 x 8 mesh, 6651 DOFs, lobe
-amplitude 0.5, U = 1.27 mm/s, T_S = 1.25 s; with the wall-friction cap of commit 3a42072):
-
-  steps/period  dt       transient periods  maps/step (record)  wall    period mass imbalance
-  25            0.05 s   10                  8.8                 636 s   0.13 %
-  50            0.025 s  10                  6.7                 931 s   0.07 %
-
-  quantity (recorded period)      T/25         T/50         change
-  period-mean gap density         0.56907      0.56864      7.6e-4
-  peak gap pressure               26.38 MPa    26.39 MPa    0.04 %
-  roll force                      5538 N       5536 N       0.03 %
-  roll torque                     53.7 N m     52.8 N m     1.8 %
-  snake amplitude (max_x p-p)     0.00165      0.00198      17 %
-
-The mean quantities are converged in the time step to < 1e-3; the snake (a 0.2 % density oscillation
-at the gap on this coarse mesh, the feed zone smoothing the +-50 % lobe) is not: its first-order
-time error is ~17 % at T/25. Most of the transient periods wear off the excursion that follows the
-switch from the pseudo-time spin-up to physical time (with the uniform feed too: the gap density
-falls 4-6 % within ~2 s and comes back over ~10 s; smaller at dt 0.25 s, i.e. first order in dt), so
-they are physics of the model's slow feed zone, not solver trouble. A settling pass first
-(--settle-step 0.25: 93 steps under the mean feed, then still 10 periods at T/25, 867 s shared)
-does not shorten them here: the lobe's onset itself excites the feed zone (gap density -2 % in
-the first 3 periods). Its record differs from the run without it by -0.3 % in the period-mean
-gap density (0.56731), -0.8 % in the peak pressure and -1.1 % in the roll force, with both runs
-inside the periodic criterion (mass imbalance 0.19 / 0.13 %): that is the criterion's own error
-band on this slow feed zone, larger than the time-step error above. Before the cap the same runs
-took 13 / 17 periods and were recorded at 0.95 / 0.92 % mass imbalance, 1 % below this gap density:
-still recovering, yet inside the 1 % mass tolerance of fem.time.record_mass_tolerance.
+Results (transient periods, mass imbalance and the time-step error of each recorded quantity):
+docs/verification.md.
 """
 import argparse
 import json

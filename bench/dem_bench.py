@@ -6,7 +6,7 @@
 
 Results go to results/bench/dem_<what>.json. atom-steps/s = sum over output intervals of
 (particles x steps) / wall time. The 1-vs-2 comparison is statistical: insertion by packing depends
-on the domain split, so the runs differ particle by particle (DESIGN §10); the mean throughput per
+on the domain split, so the runs differ particle by particle (docs/method.md §10); the mean throughput per
 station is compared with its standard error from per-interval fluctuations (Welch's t).
 """
 import argparse

@@ -1,4 +1,4 @@
-# DEM -> FEM bridge (DESIGN §3-5; Mazor Eqs. 6-14): steady state, coarse graining on the z1 plane,
+# DEM -> FEM bridge (docs/method.md §3-5; Mazor Eqs. 6-14): steady state, coarse graining on the z1 plane,
 # screw-phase averaging, mean-velocity profiles (Figs. 9-10) and the Keys regrid onto the FEM inlet.
 # Inputs are the DEM stage's STAGE_DIR["dem"] (slab/, profile/, throughput.csv, run.json); outputs
 # go to STAGE_DIR["bridge"] (results/{scene}/bridge/ outside sweeps); the inlet file is handed to
@@ -16,17 +16,17 @@ rule bridge_steady_state:
         summary=f"{BRIDGE}/steady_state.json",
         series=f"{BRIDGE}/steady_state.csv",
         plot=report(f"{BRIDGE}/steady_state.png", caption="../report/steady_state.rst", category="Bridge"),
-    params:
-        steady_state=config["steady_state"],
-        turns=config["coarse_graining"]["turns"],
-        screw_rpm=config["operation"]["screw_rpm"],
     log:
         f"{RESULTS}/logs/bridge_steady_state.log",
     benchmark:
         f"{BENCH}/bridge_steady_state.tsv"
-    threads: 1
     conda:
         "../envs/rollsim.yaml"
+    threads: 1
+    params:
+        steady_state=config["steady_state"],
+        turns=config["coarse_graining"]["turns"],
+        screw_rpm=config["operation"]["screw_rpm"],
     script:
         "../workflow_scripts/bridge/steady_state.py"
 
@@ -38,6 +38,13 @@ rule bridge_coarse_grain:
         steady=f"{BRIDGE}/steady_state.json",
     output:
         cg=f"{BRIDGE}/cg_snapshots.npz",
+    log:
+        f"{RESULTS}/logs/bridge_coarse_grain.log",
+    benchmark:
+        f"{BENCH}/bridge_coarse_grain.tsv"
+    conda:
+        "../envs/rollsim.yaml"
+    threads: 1
     params:
         grid={k: config["coarse_graining"][k] for k in ("nx", "ny", "side", "width_over_radius")},
         radius=config["dem"]["particle"]["radius"],
@@ -45,13 +52,6 @@ rule bridge_coarse_grain:
         size_scale=config["dem"]["knobs"]["size_scale"],
         chamber=config["geometry"]["chamber"],
         z1=config["geometry"]["stations"]["z1"],
-    log:
-        f"{RESULTS}/logs/bridge_coarse_grain.log",
-    benchmark:
-        f"{BENCH}/bridge_coarse_grain.tsv"
-    threads: 1
-    conda:
-        "../envs/rollsim.yaml"
     script:
         "../workflow_scripts/bridge/coarse_grain.py"
 
@@ -67,9 +67,9 @@ rule bridge_phase_average:
         f"{RESULTS}/logs/bridge_phase_average.log",
     benchmark:
         f"{BENCH}/bridge_phase_average.tsv"
-    threads: 1
     conda:
         "../envs/rollsim.yaml"
+    threads: 1
     script:
         "../workflow_scripts/bridge/phase_average.py"
 
@@ -84,19 +84,19 @@ rule bridge_profile:
         planes=f"{BRIDGE}/profile_plane_velocity.csv",
         fig9=report(f"{BRIDGE}/fig9_mean_velocity_z.png", caption="../report/fig9.rst", category="Bridge"),
         fig10=report(f"{BRIDGE}/fig10_vx_time.png", caption="../report/fig10.rst", category="Bridge"),
+    log:
+        f"{RESULTS}/logs/bridge_profile.log",
+    benchmark:
+        f"{BENCH}/bridge_profile.tsv"
+    conda:
+        "../envs/rollsim.yaml"
+    threads: 1
     params:
         stations=config["geometry"]["stations"],
         bin_over_width=config["coarse_graining"]["profile_bin_over_width"],
         width_over_radius=config["coarse_graining"]["width_over_radius"],
         radius=config["dem"]["particle"]["radius"],
         size_scale=config["dem"]["knobs"]["size_scale"],
-    log:
-        f"{RESULTS}/logs/bridge_profile.log",
-    benchmark:
-        f"{BENCH}/bridge_profile.tsv"
-    threads: 1
-    conda:
-        "../envs/rollsim.yaml"
     script:
         "../workflow_scripts/bridge/profile.py"
 
@@ -109,20 +109,20 @@ rule bridge_regrid:
         inlet=f"{BRIDGE}/inlet_velocity_dem.txt",
         sidecar=f"{BRIDGE}/inlet_velocity_dem.json",
         fig13=report(f"{BRIDGE}/fig13_inlet_regrid.png", caption="../report/fig13.rst", category="Bridge"),
+    log:
+        f"{RESULTS}/logs/bridge_regrid.log",
+    benchmark:
+        f"{BENCH}/bridge_regrid.tsv"
+    conda:
+        "../envs/rollsim.yaml"
+    threads: 1
     params:
         regrid=config["regrid"],
         inlet_mesh=config["fem"]["mesh"],
         dimension=config["fem"]["dimension"],
         chamber=config["geometry"]["chamber"],
-        roll_width=config["geometry"]["rolls"]["width"],   # plane strain: flow per roll width
+        roll_width=config["geometry"]["rolls"]["width"],  # plane strain: flow per roll width
         inlet_relative_density=config["fem"]["inlet_relative_density"],
-    log:
-        f"{RESULTS}/logs/bridge_regrid.log",
-    benchmark:
-        f"{BENCH}/bridge_regrid.tsv"
-    threads: 1
-    conda:
-        "../envs/rollsim.yaml"
     script:
         "../workflow_scripts/bridge/regrid.py"
 

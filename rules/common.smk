@@ -40,7 +40,7 @@ def stage_targets(name):
 
 
 def default_targets():
-    """What `snakemake` builds for this scene when no target is named (DESIGN §8).
+    """What `snakemake` builds for this scene when no target is named (docs/method.md §8).
 
     compaction.model = johanson answers analytically: provenance and the rolling-theory outputs
     only (no geometry, no FreeFEM). Otherwise: geometry, the DEM chain when the feed is a DEM,
@@ -50,7 +50,7 @@ def default_targets():
     targets = [f"{RESULTS}/provenance/versions.json"]
     if MODEL == "johanson":
         return targets + stage_targets("johanson")
-    targets += stage_targets("geometry") + stage_targets("materials")   # (the DEM set comes with the DEM)
+    targets += stage_targets("geometry") + stage_targets("materials")  # (the DEM set comes with the DEM)
     if FEED == "dem":
         targets += stage_targets("dem") + stage_targets("bridge")
     targets.append(f"{RESULTS}/inlet/inlet_velocity.txt")

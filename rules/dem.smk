@@ -1,4 +1,4 @@
-# Screw-feeder DEM with LIGGGHTS (DESIGN §2; Mazor §2.3). Input rendered from config by
+# Screw-feeder DEM with LIGGGHTS (docs/method.md §2; Mazor §2.3). Input rendered from config by
 # workflow_scripts/dem/inputs.py, run and guarded by workflow_scripts/dem/run.py, outputs written by
 # workflow_scripts/dem/publish.py.
 #
@@ -42,6 +42,13 @@ rule dem_run:
         throughput=f"{DEM_DIR}/throughput.csv",
         counts=f"{DEM_DIR}/counts.csv",
         run_json=f"{DEM_DIR}/run.json",
+    log:
+        f"{RESULTS}/logs/dem_run.log",
+    benchmark:
+        f"{BENCH}/dem_run.tsv"
+    conda:
+        "../envs/rollsim.yaml"
+    threads: config["dem"]["mpi_processes"]
     params:
         work=f"{DEM_DIR}_work",
         # rerun triggers: everything the DEM reads from config
@@ -50,12 +57,5 @@ rule dem_run:
         seed=config["seed"],
         stations=config["geometry"]["stations"],
         cg_width=config["coarse_graining"]["width_over_radius"],
-    threads: config["dem"]["mpi_processes"]
-    log:
-        f"{RESULTS}/logs/dem_run.log",
-    benchmark:
-        f"{BENCH}/dem_run.tsv"
-    conda:
-        "../envs/rollsim.yaml"
     script:
         "../workflow_scripts/dem/run.py"

@@ -21,16 +21,16 @@ rule fem_mass_balance:
         f"{RESULTS}/inlet/inlet_velocity.txt",
     output:
         f"{FEM_DIR}/mass_balance.json",
-    params:
-        fem=config["fem"],
-        rolls=config["geometry"]["rolls"],
-        operation=config["operation"],
     log:
         f"{RESULTS}/logs/fem_mass_balance.log",
     benchmark:
         f"{BENCH}/fem_mass_balance.tsv"
     conda:
         "../envs/rollsim.yaml"
+    params:
+        fem=config["fem"],
+        rolls=config["geometry"]["rolls"],
+        operation=config["operation"],
     script:
         "../workflow_scripts/fem/mass_balance.py"
 
@@ -55,23 +55,27 @@ rule fem_solve:
         history=f"{FEM_DIR}/solver_history.csv",
         history_parquet=f"{FEM_DIR}/solver_history.parquet",
         vtk=directory(f"{FEM_DIR}/vtk"),
-    params:
-        fem=config["fem"],
-        geometry=config["geometry"],
-        operation=config["operation"],
     log:
         f"{RESULTS}/logs/fem_solve.log",
     benchmark:
         f"{BENCH}/fem_solve.tsv"
-    threads: 1
     conda:
         "../envs/rollsim.yaml"
+    threads: 1
+    params:
+        fem=config["fem"],
+        geometry=config["geometry"],
+        operation=config["operation"],
     script:
         "../workflow_scripts/fem/solve.py"
 
 
-STAGE_TARGETS["fem"] = [f"{FEM_DIR}/summary.json", f"{FEM_DIR}/gap.csv", f"{FEM_DIR}/roll_profile.csv",
-                        f"{FEM_DIR}/mass_flux.csv"]
+STAGE_TARGETS["fem"] = [
+    f"{FEM_DIR}/summary.json",
+    f"{FEM_DIR}/gap.csv",
+    f"{FEM_DIR}/roll_profile.csv",
+    f"{FEM_DIR}/mass_flux.csv",
+]
 
 
 # Figures of the FEM tables (workflow_scripts/fem/plots.py): roll stresses along the angle, gap
@@ -84,12 +88,11 @@ rule fem_plots:
         mass=f"{FEM_DIR}/mass_flux.csv",
         history=f"{FEM_DIR}/solver_history.csv",
     output:
-        solver_history=report(f"{FEM_DIR}/solver_history.png", caption="../report/fem_solver_history.rst",
-                              category="FEM"),
-        roll_profile=report(f"{FEM_DIR}/roll_profile.png", caption="../report/fem_roll_profile.rst",
-                            category="FEM"),
-        gap_history=report(f"{FEM_DIR}/gap_history.png", caption="../report/fem_gap_history.rst",
-                           category="FEM"),
+        solver_history=report(
+            f"{FEM_DIR}/solver_history.png", caption="../report/fem_solver_history.rst", category="FEM"
+        ),
+        roll_profile=report(f"{FEM_DIR}/roll_profile.png", caption="../report/fem_roll_profile.rst", category="FEM"),
+        gap_history=report(f"{FEM_DIR}/gap_history.png", caption="../report/fem_gap_history.rst", category="FEM"),
     log:
         f"{RESULTS}/logs/fem_plots.log",
     benchmark:

@@ -1,4 +1,4 @@
-# Machine geometry generated from config (DESIGN §1): one binary STL per component and gap set,
+# Machine geometry generated from config (docs/method.md §1): one binary STL per component and gap set,
 # plus geometry.json with the derived quantities (z2 from formula and mesh, clearances, screw rear
 # end, inlet rectangle, channel volume per pitch, bounding box).
 #
@@ -23,43 +23,44 @@ GEOMETRY_STLS.update({f"dem_{c}": f"{DEM_GEOMETRY_DIR}/dem/{c}.stl" for c in GEO
 GEOMETRY_TARGETS = [f"{GEOMETRY_DIR}/geometry.json"] + [GEOMETRY_STLS[f"fem_{c}"] for c in GEOMETRY_COMPONENTS]
 STAGE_TARGETS["geometry"] = GEOMETRY_TARGETS
 STAGE_TARGETS["dem_geometry"] = [f"{DEM_GEOMETRY_DIR}/dem/geometry.json"] + [
-    GEOMETRY_STLS[f"dem_{c}"] for c in GEOMETRY_COMPONENTS]
+    GEOMETRY_STLS[f"dem_{c}"] for c in GEOMETRY_COMPONENTS
+]
 
 
 rule geometry_dem:
     output:
-        json=f"{DEM_GEOMETRY_DIR}/dem/geometry.json",
         **{f"dem_{c}": GEOMETRY_STLS[f"dem_{c}"] for c in GEOMETRY_COMPONENTS},
-    params:
-        sets=["dem"],
-        # rerun triggers: everything the DEM set depends on (not the FEM gap)
-        machine=dem_geometry_config(config),
+        json=f"{DEM_GEOMETRY_DIR}/dem/geometry.json",
     log:
         f"{RESULTS}/logs/geometry_dem.log",
     benchmark:
         f"{BENCH}/geometry_dem.tsv"
-    threads: 1
     conda:
         "../envs/rollsim.yaml"
+    threads: 1
+    params:
+        sets=["dem"],
+        # rerun triggers: everything the DEM set depends on (not the FEM gap)
+        machine=dem_geometry_config(config),
     script:
         "../workflow_scripts/geometry/dem.py"
 
 
 rule geometry_fem:
     output:
-        json=f"{GEOMETRY_DIR}/geometry.json",
         **{f"fem_{c}": GEOMETRY_STLS[f"fem_{c}"] for c in GEOMETRY_COMPONENTS},
+        json=f"{GEOMETRY_DIR}/geometry.json",
+    log:
+        f"{RESULTS}/logs/geometry_fem.log",
+    benchmark:
+        f"{BENCH}/geometry_fem.tsv"
+    conda:
+        "../envs/rollsim.yaml"
+    threads: 1
     params:
         sets=["fem"],
         # rerun triggers: everything the meshes depend on
         geometry=config["geometry"],
         dem_gap=config["dem"]["gap"],
-    log:
-        f"{RESULTS}/logs/geometry_fem.log",
-    benchmark:
-        f"{BENCH}/geometry_fem.tsv"
-    threads: 1
-    conda:
-        "../envs/rollsim.yaml"
     script:
         "../workflow_scripts/geometry/fem.py"

@@ -46,6 +46,13 @@ rule johanson_model:
         profile=f"{JOHANSON_DIR}/profile.csv",
         speeds=f"{JOHANSON_DIR}/process_speeds.csv",
         sensitivity=f"{JOHANSON_DIR}/nip_sensitivity.csv",
+    log:
+        f"{RESULTS}/logs/johanson_model.log",
+    benchmark:
+        f"{BENCH}/johanson_model.tsv"
+    conda:
+        "../envs/rollsim.yaml"
+    threads: 1
     params:
         # rerun triggers: everything the model reads
         johanson=config["johanson"],
@@ -54,13 +61,6 @@ rule johanson_model:
         chamber=config["geometry"]["chamber"],
         operation=config["operation"],
         fem=config["fem"],
-    log:
-        f"{RESULTS}/logs/johanson_model.log",
-    benchmark:
-        f"{BENCH}/johanson_model.tsv"
-    threads: 1
-    conda:
-        "../envs/rollsim.yaml"
     script:
         "../workflow_scripts/johanson/model.py"
 
@@ -72,16 +72,22 @@ rule johanson_plots:
         speeds=f"{JOHANSON_DIR}/process_speeds.csv",
         sensitivity=f"{JOHANSON_DIR}/nip_sensitivity.csv",
     output:
-        pressure=report(f"{JOHANSON_DIR}/pressure_profile.png", caption="../report/johanson_pressure.rst", category="Rolling theory"),
+        pressure=report(
+            f"{JOHANSON_DIR}/pressure_profile.png",
+            caption="../report/johanson_pressure.rst",
+            category="Rolling theory",
+        ),
         nip=report(f"{JOHANSON_DIR}/nip_angle.png", caption="../report/johanson_nip.rst", category="Rolling theory"),
-        density=report(f"{JOHANSON_DIR}/ribbon_density.png", caption="../report/johanson_density.rst", category="Rolling theory"),
+        density=report(
+            f"{JOHANSON_DIR}/ribbon_density.png", caption="../report/johanson_density.rst", category="Rolling theory"
+        ),
     log:
         f"{RESULTS}/logs/johanson_plots.log",
     benchmark:
         f"{BENCH}/johanson_plots.tsv"
-    threads: 1
     conda:
         "../envs/rollsim.yaml"
+    threads: 1
     script:
         "../workflow_scripts/johanson/plots.py"
 
@@ -96,16 +102,18 @@ rule johanson_crosscheck:
     output:
         table=f"{CROSSCHECK_DIR}/fem_vs_johanson.csv",
         report=f"{CROSSCHECK_DIR}/fem_vs_johanson.md",
-        plot=report(f"{CROSSCHECK_DIR}/fem_vs_johanson.png", caption="../report/crosscheck.rst", category="Rolling theory"),
-    params:
-        johanson=config["johanson"],
-        friction_roll=config["fem"]["friction_roll"],
+        plot=report(
+            f"{CROSSCHECK_DIR}/fem_vs_johanson.png", caption="../report/crosscheck.rst", category="Rolling theory"
+        ),
     log:
         f"{RESULTS}/logs/johanson_crosscheck.log",
     benchmark:
         f"{BENCH}/johanson_crosscheck.tsv"
-    threads: 1
     conda:
         "../envs/rollsim.yaml"
+    threads: 1
+    params:
+        johanson=config["johanson"],
+        friction_roll=config["fem"]["friction_roll"],
     script:
         "../workflow_scripts/johanson/crosscheck.py"

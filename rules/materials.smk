@@ -32,15 +32,15 @@ rule materials_die_freefem:
         idp=str(REPO / "freefem" / "common" / "dpc.idp"),
     output:
         table=f"{MATERIALS_DIR}/die_freefem.csv",
-    params:
-        die_check=config["materials"]["die_check"],
     log:
         f"{RESULTS}/logs/materials_die_freefem.log",
     benchmark:
         f"{BENCH}/materials_die_freefem.tsv"
-    threads: 1
     conda:
         "../envs/rollsim.yaml"
+    threads: 1
+    params:
+        die_check=config["materials"]["die_check"],
     script:
         "../workflow_scripts/materials/die_freefem.py"
 
@@ -53,20 +53,21 @@ rule materials_report:
         verification=f"{MATERIALS_DIR}/die_verification.json",
         comparison=f"{MATERIALS_DIR}/die_comparison.csv",
         curve=f"{MATERIALS_DIR}/die_curve.csv",
-        yield_surface=report(f"{MATERIALS_DIR}/yield_surface.png", caption="../report/materials.rst",
-                             category="Material"),
-        die_plot=report(f"{MATERIALS_DIR}/die_curve.png", caption="../report/materials.rst",
-                        category="Material"),
-        functions=report(f"{MATERIALS_DIR}/material_functions.png", caption="../report/materials.rst",
-                         category="Material"),
-    params:
-        materials=config["materials"],
+        yield_surface=report(
+            f"{MATERIALS_DIR}/yield_surface.png", caption="../report/materials.rst", category="Material"
+        ),
+        die_plot=report(f"{MATERIALS_DIR}/die_curve.png", caption="../report/materials.rst", category="Material"),
+        functions=report(
+            f"{MATERIALS_DIR}/material_functions.png", caption="../report/materials.rst", category="Material"
+        ),
     log:
         f"{RESULTS}/logs/materials_report.log",
     benchmark:
         f"{BENCH}/materials_report.tsv"
-    threads: 1
     conda:
         "../envs/rollsim.yaml"
+    threads: 1
+    params:
+        materials=config["materials"],
     script:
         "../workflow_scripts/materials/report.py"

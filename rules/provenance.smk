@@ -6,11 +6,11 @@ rule provenance_record:
     output:
         config=f"{RESULTS}/provenance/config.yaml",
         versions=f"{RESULTS}/provenance/versions.json",
-    params:
-        config=config,
     log:
         f"{RESULTS}/logs/provenance_record.log",
     conda:
         "../envs/rollsim.yaml"
+    params:
+        config=config,
     script:
         "../workflow_scripts/provenance/record.py"

@@ -1,4 +1,4 @@
-# Ribbon assembly (DESIGN §7): gap slices stacked at the roll surface speed -> ribbon maps,
+# Ribbon assembly (docs/method.md §7): gap slices stacked at the roll surface speed -> ribbon maps,
 # edge time series, dominant period versus the screw period, the lag of gap pressure and density
 # behind the inlet inflow at the screw period, statistics (JSON + ribbon_statistics.csv), plots.
 
@@ -12,19 +12,17 @@ rule ribbon_assemble:
         ribbon_map=f"{RESULTS}/ribbon/ribbon_map.csv",
         edges=f"{RESULTS}/ribbon/edge_series.csv",
         statistics=f"{RESULTS}/ribbon/ribbon_statistics.csv",
-        maps_png=report(f"{RESULTS}/ribbon/ribbon_maps.png", caption="../report/ribbon_maps.rst",
-                        category="Ribbon"),
-        edges_png=report(f"{RESULTS}/ribbon/edge_series.png", caption="../report/edge_series.rst",
-                         category="Ribbon"),
-    params:
-        ribbon=config["ribbon"],
-        operation=config["operation"],
+        maps_png=report(f"{RESULTS}/ribbon/ribbon_maps.png", caption="../report/ribbon_maps.rst", category="Ribbon"),
+        edges_png=report(f"{RESULTS}/ribbon/edge_series.png", caption="../report/edge_series.rst", category="Ribbon"),
     log:
         f"{RESULTS}/logs/ribbon_assemble.log",
     benchmark:
         f"{BENCH}/ribbon_assemble.tsv"
     conda:
         "../envs/rollsim.yaml"
+    params:
+        ribbon=config["ribbon"],
+        operation=config["operation"],
     script:
         "../workflow_scripts/ribbon/assemble.py"
 

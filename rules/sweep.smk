@@ -29,8 +29,10 @@ for _name, _cfg in SWEEP_CONFIGS.items():
 
     module:
         name: _module
-        snakefile: "../Snakefile"
-        config: _cfg
+        snakefile:
+            "../Snakefile"
+        config:
+            _cfg
 
     _share_geometry = _dirs["dem_geometry"] in _owned
     _share_dem = _dirs["dem"] in _owned
@@ -60,15 +62,14 @@ rule sweep_summary:
     output:
         table=f"results/{SCENE}/sweep_summary.csv",
         cases=f"results/{SCENE}/sweep_cases.tsv",
-        plot=report(f"results/{SCENE}/sweep_summary.png", caption="../report/sweep_summary.rst",
-                    category="Sweep"),
-    params:
-        cases=SWEEP_CASES,
-        table=str(resolve_repo_path(SWEEP_TABLE)),
-        metrics=["result.rho.mean", "result.rho.heterogeneity"],
+        plot=report(f"results/{SCENE}/sweep_summary.png", caption="../report/sweep_summary.rst", category="Sweep"),
     log:
         f"results/{SCENE}/logs/sweep_summary.log",
     conda:
         "../envs/rollsim.yaml"
+    params:
+        cases=SWEEP_CASES,
+        table=str(resolve_repo_path(SWEEP_TABLE)),
+        metrics=["result.rho.mean", "result.rho.heterogeneity"],
     script:
         "../workflow_scripts/sweep/summary.py"

@@ -156,7 +156,7 @@ def test_integer_phases_recover_the_velocity_history_exactly(tmp_path):
     mesh = meshio.read(out / "vtk" / "phase_0003.vtu")
     np.testing.assert_allclose(mesh.point_data["vz"], want[3], rtol=1e-9)
     assert (out / "vtk" / "phase_average.pvd").read_text().count("<DataSet") == 25
-    # the metadata carry the DEM solid fraction next to the FEM inlet density (DESIGN §6)
+    # the metadata carry the DEM solid fraction next to the FEM inlet density (docs/method.md §6)
     side = json.loads((out / "inlet.json").read_text())
     assert side["source"] == "dem" and side["policy"] == "nearest_valid"
     assert side["fem_inlet_relative_density"] == 0.3

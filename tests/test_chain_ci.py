@@ -43,14 +43,14 @@ def test_each_case_keeps_mass_balance_from_dem_inlet_to_the_gap(sweep, case):
     out = res / case
     nodes, times, vz, period = read_inlet_velocity(out / "inlet" / "inlet_velocity.txt")
     assert period == pytest.approx(60.0 / CASES[case])
-    # a-priori balance (DESIGN §6) from the period-mean flow of the DEM-derived inlet file
+    # a-priori balance (docs/method.md §6) from the period-mean flow of the DEM-derived inlet file
     balance = json.loads((out / "fem" / "mass_balance.json").read_text())
     q = inlet_flow_rate(nodes, vz, cfg).mean()
     v_exit = 2 * math.pi * cfg["operation"]["roll_rpm"] / 60 * cfg["geometry"]["rolls"]["diameter"] / 2
     expected = cfg["fem"]["inlet_relative_density"] * q / (v_exit * cfg["geometry"]["rolls"]["gap"])
     assert balance["gap_density_required"] == pytest.approx(expected, rel=1e-6)
     assert cfg["fem"]["inlet_relative_density"] < balance["gap_density_required"] < 1.0
-    # the FEM: mass in = out within 1 % and the gap density within 2 % of the balance (issue #9)
+    # the FEM: mass in = out within 1 % and the gap density within 2 % of the balance
     fem = json.loads((out / "fem" / "summary.json").read_text())
     assert fem["spinup_converged"]
     assert fem["mass_relative_difference"] < 0.01

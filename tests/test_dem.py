@@ -41,7 +41,7 @@ def geometry_info(cfg, tmp):
 
 # ------------------------------------------------------------------------------ pure parts
 def test_rayleigh_timestep_value():
-    # DESIGN §2 numbers: r_min = 0.81 mm, rho = 1560, E = 1e10, nu = 0.3 -> 1.75e-6 s
+    # docs/method.md §2 numbers: r_min = 0.81 mm, rho = 1560, E = 1e10, nu = 0.3 -> 1.75e-6 s
     assert DI.rayleigh_timestep(0.81e-3, 1560.0, 1e10, 0.3) == pytest.approx(1.751e-6, rel=1e-3)
     # dt_R scales like r sqrt(rho / E)
     assert DI.rayleigh_timestep(1.62e-3, 1560.0, 2.5e9, 0.3) == pytest.approx(4 * 1.751e-6, rel=1e-3)
@@ -163,7 +163,7 @@ def test_machine_volume_matches_the_analytic_channel(tmp_path):
 
 
 def test_prefill_is_near_the_running_packing(tmp_path):
-    # DESIGN §10 / the demo transient: the fcc-only pre-fill reached solid fraction 0.17 in the
+    # docs/method.md §10 / the demo transient: the fcc-only pre-fill reached solid fraction 0.17 in the
     # screw channel against ~0.43 in a running screw, and the machine then took seconds to fill.
     # The helical-lattice pre-fill must stay well above the old one (>= 0.28 in the channel;
     # 3 rings x 3 rows per channel section give ~0.30) and below random close packing (0.64).

@@ -1,4 +1,4 @@
-"""A-priori mass balance of the FEM feed (DESIGN §6) and the FEM post-processing functions.
+"""A-priori mass balance of the FEM feed (docs/method.md §6) and the FEM post-processing functions.
 
 Pure Python, no tools: every expected value is an analytic result.
 """
@@ -29,7 +29,7 @@ def cfg2d(**fem_mesh):
 
 
 def test_roll_surface_speed_komarek():
-    # 6 rpm, 10 cm rolls: omega R = 2 pi 6 / 60 * 0.05 = 0.0314159 m/s (DESIGN §1: ≈ 3.14 cm/s)
+    # 6 rpm, 10 cm rolls: omega R = 2 pi 6 / 60 * 0.05 = 0.0314159 m/s (docs/method.md §1: ≈ 3.14 cm/s)
     assert roll_surface_speed(6.0, 0.10) == pytest.approx(0.01 * math.pi, rel=1e-14)
 
 
@@ -179,7 +179,7 @@ def test_forward_slip_at_the_gap_is_not_the_gross_slip_of_the_nip():
 
 def test_inlet_file_of_another_mesh_is_refused_by_name(tmp_path):
     # the mass-balance check (fem_mass_balance rule) and the stage name the mesh knob instead of
-    # failing inside the flow-rate arithmetic (a 21-node file fed to an 11-node mesh did, 2026-12-13)
+    # failing inside the flow-rate arithmetic (a 21-node file fed to an 11-node mesh would)
     from workflow_scripts.common.validation import validate_config
     from workflow_scripts.feed.inlet_field import (
         fem_inlet_nodes,

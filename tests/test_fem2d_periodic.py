@@ -1,4 +1,4 @@
-"""Periodic time loop of the plane-strain FEM (issue #6 item 5, "time loop"), real FreeFEM, CI mesh.
+"""Periodic time loop of the plane-strain FEM , real FreeFEM, CI mesh.
 
 fem.time.mode periodic with a feed of more than one distinct phase: after the spin-up the stage
 runs whole screw periods with the periodic inlet ("transient" rows of steps.csv) until the gap

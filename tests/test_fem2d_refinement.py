@@ -1,4 +1,4 @@
-"""The mesh-refinement study's arithmetic (bench/bench_fem2d_refinement.py, DESIGN §9).
+"""The mesh-refinement study's arithmetic (bench/bench_fem2d_refinement.py, docs/method.md §9).
 
 Pure Python, no tools: the observed order and the Richardson limit the benchmark reports are checked
 on sequences with a known order and limit. The benchmark itself (three meshes, minutes) is not run

@@ -15,7 +15,7 @@ def test_mass_balance_rule_accepts_a_feasible_feed(tmp_path):
     ov = {**OVERRIDES, "feed": {"source": "uniform", "uniform_velocity": 2e-3}}
     run_rule(["results/uniform-feed/fem/mass_balance.json"], tmp_path, scene="uniform-feed", overrides=ov)
     out = json.loads((tmp_path / "results/uniform-feed/fem/mass_balance.json").read_text())
-    # 0.3 * 2e-3 m/s * 0.06 m / (0.01 pi m/s * 0.002 m), DESIGN §6
+    # 0.3 * 2e-3 m/s * 0.06 m / (0.01 pi m/s * 0.002 m), docs/method.md §6
     assert out["gap_density_required"] == pytest.approx(0.5729577951, rel=1e-9)
 
 

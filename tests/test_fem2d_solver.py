@@ -87,7 +87,7 @@ def test_mesh_geometry_matches_design(mesh_run):
     R, gap, z4, w2 = 0.5 * g["rolls"]["diameter"], g["rolls"]["gap"], g["rolls"]["center_z"], 0.5 * g["chamber"]["side"]
     z2 = roll_meets_wall_z(R, gap, z4, w2)               # independent Python formula
     assert info["z_roll_meets_wall"] == pytest.approx(z2, abs=1e-14)
-    assert abs(z2 - g["stations"]["z2"]) <= g["mesh"]["z2_tolerance"]   # DESIGN §1 consistency check
+    assert abs(z2 - g["stations"]["z2"]) <= g["mesh"]["z2_tolerance"]   # docs/method.md §1 consistency check
     assert info["outlet_length"] == pytest.approx(gap, rel=1e-12)
     # Exact area: chamber part + region between the arcs; the polygonal roll boundary (chords) lies
     # inside the rolls, so the mesh area exceeds it by at most sum R^2 (dth - sin dth)/2 per chord.

@@ -1,10 +1,10 @@
-"""Steady-state verification of the plane-strain FEM (issue: FEM first milestone).
+"""Steady-state verification of the plane-strain FEM.
 
 Physical acceptance tests on the steady state the spin-up reaches for a uniform feed: mass in =
 mass out within 1 %, gap density within 2 % of the a-priori mass balance, fields symmetric about
 y = 0 for a symmetric feed, and a steady state that does not depend on the pseudo-time step.
-At a realistic ribbon density (feed 2.65 mm/s, rho_gap 0.76, issue #9) the spin-up converges too.
-The recorded physical-time run (issue #9): the local pseudo-time spin-up alone is not a converged
+At a realistic ribbon density (feed 2.65 mm/s, rho_gap 0.76) the spin-up converges too.
+The recorded physical-time run: the local pseudo-time spin-up alone is not a converged
 steady state of the recorded scheme (its per-cell steps up to 2 s make the volumetric term so stiff
 that the Picard map is nearly the identity: residual 3e-5 there, 3e-2 for the same state with
 dt 0.0125 s). Measured on this 11 x 16 mesh at rho_gap 0.57: the dilated feed zone still held 3.3 %
@@ -33,7 +33,7 @@ pytestmark = [pytest.mark.tool,
               pytest.mark.skipif(shutil.which("FreeFem++") is None, reason="FreeFem++ not installed")]
 
 FEED = 2e-3   # m/s: rho_gap = 0.573 by the mass balance
-FEED_DENSE = 2.65e-3   # m/s: rho_gap = 0.759, a realistic ribbon density (issue #9)
+FEED_DENSE = 2.65e-3   # m/s: rho_gap = 0.759, a realistic ribbon density
 
 
 def steady_config(screw_periods=0.08, feed=FEED, nl_tolerance=1e-4, **time):
@@ -98,7 +98,7 @@ def test_gap_density_matches_mass_balance(steady_run):
 
 
 def test_peak_pressure_close_to_cap_pressure_of_gap_density(steady_run):
-    # DESIGN §6 prototype: peak roll pressure close to p_b(rho_gap) (21 MPa at rho_gap 0.59). In this
+    # docs/method.md §6 prototype: peak roll pressure close to p_b(rho_gap) (21 MPa at rho_gap 0.59). In this
     # model the roll's normal stress is p_cap + the deviatoric part (at most ~q/sqrt(3) <= 0.6 B'X),
     # so it lies between p_a(rho_gap) and p_b + 0.6 B'X: a factor-2 band around p_b is the claim.
     from workflow_scripts.common.config import REPO_ROOT
@@ -138,7 +138,7 @@ def test_steady_state_does_not_depend_on_the_pseudo_time_step(steady_run, tmp_pa
 
 
 def test_underfed_recorded_run_stays_steady(tmp_path):
-    # issue #9: 0.4 screw periods = 40 steps of 0.0125 s after the physical-time settling. DECISION:
+    # 0.4 screw periods = 40 steps of 0.0125 s after the physical-time settling. DECISION:
     # dt 0.0125, not the default 0.05: the dt K_t term damps a departure at 0.05 (the unsettled state
     # stayed within 0.32 % for 0.5 s there, but not at dt <= 0.0125). require_steady: the stage
     # refuses a per-step mass imbalance above 1 % and any non-converged step.
@@ -158,7 +158,7 @@ def dense_run(tmp_path_factory):
 
 
 def test_spinup_converges_at_a_realistic_ribbon_density(dense_run):
-    # issue #9: rho_gap 0.76 did not converge with spinup_cfl 1 (a centre-line density oscillation
+    # rho_gap 0.76 did not converge with spinup_cfl 1 (a centre-line density oscillation
     # just upstream of the gap, 200 steps); with 0.5 it takes ~90 steps here
     out, s = dense_run
     assert s["gap_density_mass_balance"] == pytest.approx(0.759, abs=1e-3)

@@ -1,15 +1,13 @@
-"""The `ci-3d` scene's FEM (issue #6): the 3-D solver on a real DEM feed, through the real workflow.
+"""The `ci-3d` scene's FEM: the 3-D solver on a real DEM feed, through the real workflow.
 
 The inlet is the ci chain's own regridded DEM feed on the 3-D inlet nodes (5 x 7, 125 phases of
 one screw period), committed as tests/fixtures/ci3d_inlet (tests/fixtures/ci3d_inlet/README.md has
 the command that remakes it with LIGGGHTS). The rules fem_mass_balance -> fem_solve -> fem_plots ->
-ribbon run through Snakemake on it (tests/rule_harness.py), with the scene's own settings: the
+ribbon_assemble run through Snakemake on it (tests/rule_harness.py), with the scene's own settings: the
 coarsest 3-D mesh (1200 tetrahedra, P2, 6651 velocity DOFs), fem.time.mode steady.
 
-Measured (2026-12-14, 2-core VM beside two other FreeFEM runs; wall-friction cap at the mean stress,
-forms.idp): 66 spin-up steps, 73 s; mass in = out to 0.09 %, gap density 0.7186 against the balance's
-0.7336 (-2.0 %), gap pressure 41.8 MPa, roll force 13.0 kN. (With the session-5 cap p + 2/3 q_yield:
-46 steps, 56 s beside one run, the same state to 2.5e-4 in density.)
+On the 2-core VM: 66 spin-up steps, about a minute; mass in = out to 0.09 %, gap density 0.7186
+against the balance's 0.7336 (-2.0 %), gap pressure 41.8 MPa, roll force 13.0 kN.
 """
 import json
 import math

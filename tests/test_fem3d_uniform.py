@@ -1,4 +1,4 @@
-"""3-D FEM (freefem/compaction3d, issue #6): verification on the uniform symmetric feed.
+"""3-D FEM (freefem/compaction3d): verification on the uniform symmetric feed.
 
 Real FreeFEM runs on the scene uniform-feed-3d's coarse mesh (5 x 7 inlet nodes, 10 layers,
 1200 tetrahedra), each once per module:
@@ -9,13 +9,13 @@ Real FreeFEM runs on the scene uniform-feed-3d's coarse mesh (5 x 7 inlet nodes,
   (mesh, feed and geometry are), the across-width gap tables;
 * ``chamber_run`` (straight): the steady state (P2) of the chamber without the side-wall taper (rolls and cheek
   plates as wide as the 6 cm chamber, U = 2 mm/s: the plane-strain uniform-feed case extruded
-  between two cheek plates with friction), with the acceptance tests of the issue: converged spin-up,
+  between two cheek plates with friction), with the acceptance tests: converged spin-up,
   mass in = mass out (1 %), the gap density of the 3-D mass balance
   rho_gap v_exit g w_R = rho_in ∫ v_z dA (2 %), symmetry in x and y of the steady fields;
 * ``chamber_run`` (tapered): the README chamber (side walls tapering from 6 cm at z1 to the 3.8 cm rolls at
   z2, U = 1.27 mm/s, rho_gap 0.574) with frictionless chamber walls z1..z2 (fem.friction_chamber
   default 0; Mazor §2.4 gives friction on the rolls and cheek plates only), the same acceptance tests.
-  It needs the associated cap flow of freefem/barotropic_cap.idp (issue #6): with the
+  It needs the associated cap flow of freefem/barotropic_cap.idp: with the
   corner flow rule the taper jams (rho -> 1 at the inlet edge of the tapered walls, with or without
   wall friction). With it, measured on this mesh: mu_chamber = 0 converges in 74 steps, first-layer
   density <= 0.43; 0.2 in 136 steps with a dense near-wall plug (first layer up to 0.81); 0.4 in

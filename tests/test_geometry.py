@@ -118,7 +118,6 @@ def test_dimensions_match_table1(cfg, gap_set):
 
 def test_wall_normals_point_into_powder(cfg, gap_set):
     gap, comps = gap_set
-    g = cfg["geometry"]
     # casing barrel: normals towards the axis, rear disk towards +z
     p, t = comps["casing"]
     n, c = G.triangle_normals(p, t), G.triangle_centroids(p, t)
@@ -163,7 +162,7 @@ def test_z2_formula_and_mesh_agree(cfg, gap_set):
     z4 = g["rolls"]["center_z"]
     d = G.derived_quantities(cfg, gap, comps)
     w2 = g["chamber"]["side"] / 2
-    # formula against an independent evaluation of y_s(z2) = w/2 (DESIGN §1)
+    # formula against an independent evaluation of y_s(z2) = w/2 (docs/method.md §1)
     ys = (R + gap / 2) - math.sqrt(R ** 2 - (d["z2_formula"] - z4) ** 2)
     assert ys == pytest.approx(w2, abs=1e-12)
     # mesh: the polygon lies between R cos(pi/N) and R from the centre; dz/dR at the crossing is
@@ -172,7 +171,7 @@ def test_z2_formula_and_mesh_agree(cfg, gap_set):
     bound = R / (z4 - d["z2_formula"]) * sagitta(R, n)
     for key in ("z2_mesh_upper", "z2_mesh_lower"):
         assert abs(d[key] - d["z2_formula"]) <= bound, key
-    # DESIGN §1: with g = 0.2 cm the rolls meet y = +-3 cm at z ~ 16.5 cm
+    # docs/method.md §1: with g = 0.2 cm the rolls meet y = +-3 cm at z ~ 16.5 cm
     assert abs(d["z2_formula"] - g["stations"]["z2"]) < g["mesh"]["z2_tolerance"]
     # the chamber walls end where the rolls meet them
     assert comps["chamber"][0][:, 2].max() == pytest.approx(d["z2_formula"], abs=1e-12)

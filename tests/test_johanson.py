@@ -198,7 +198,7 @@ def test_stage_is_consistent_with_material_and_mass_balance(analytical_result):
     cfg, law, meta, result = analytical_result
     s = result["summary"]
     rolls = cfg["geometry"]["rolls"]
-    # mass balance (DESIGN §6): ρ_gap U_R S W = ρ_in v w² for the uniform 3-D feed
+    # mass balance (docs/method.md §6): ρ_gap U_R S W = ρ_in v w² for the uniform 3-D feed
     w = cfg["geometry"]["chamber"]["side"]
     u_r = np.pi * rolls["diameter"] * cfg["operation"]["roll_rpm"] / 60
     expected_rho = (cfg["fem"]["inlet_relative_density"] * cfg["feed"]["uniform_velocity"] * w ** 2

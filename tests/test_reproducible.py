@@ -1,4 +1,4 @@
-"""Reproducible reruns (issue: batch sweeps and reruns), checked through Snakemake itself."""
+"""Reproducible reruns, checked through Snakemake itself."""
 import hashlib
 import os
 import shutil

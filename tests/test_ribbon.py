@@ -1,4 +1,4 @@
-"""Ribbon signal analysis on synthetic gap signals with known answers (issue: ribbon assembly)."""
+"""Ribbon signal analysis on synthetic gap signals with known answers."""
 import numpy as np
 import pytest
 

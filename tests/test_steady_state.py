@@ -19,7 +19,7 @@ STATIONS = {"z0": 0.12, "z1": 0.15, "z2": 0.165, "z3": 0.1875, "z4": 0.21}
 
 def synthetic_throughput(ramp_end, t_end=20.0, noise=0.05, seed=1):
     """Per-interval volume: linear ramp from 0 to V_s until ``ramp_end``, then steady, times a
-    once-per-turn pulse (the screw delivers in one pulse per turn, DESIGN §10) and 5 % noise."""
+    once-per-turn pulse (the screw delivers in one pulse per turn, docs/method.md §10) and 5 % noise."""
     rng = np.random.default_rng(seed)
     t = np.arange(1, int(round(t_end / DT)) + 1) * DT
     rows = []

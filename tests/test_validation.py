@@ -59,7 +59,7 @@ def test_bad_config_is_refused_naming_key_and_rule(overlay, key, rule):
 
 
 def test_rayleigh_timestep_value():
-    # DESIGN §2 formula for Table 2's smallest particle: 0.81 mm, 1560 kg/m^3, E = 1e10 Pa, nu = 0.3.
+    # docs/method.md §2 formula for Table 2's smallest particle: 0.81 mm, 1560 kg/m^3, E = 1e10 Pa, nu = 0.3.
     g = 1e10 / 2.6
     expected = math.pi * 0.81e-3 * math.sqrt(1560 / g) / (0.1631 * 0.3 + 0.8766)
     assert rayleigh_timestep(0.81e-3, 1560, 1e10, 0.3) == pytest.approx(expected, rel=1e-12)
@@ -67,7 +67,7 @@ def test_rayleigh_timestep_value():
 
 
 def test_roll_wall_meeting_point_matches_table3():
-    # DESIGN §1: with g = 0.2 cm the rolls meet y = +-3 cm at z ~ 16.5 cm (= z2 of Table 3).
+    # docs/method.md §1: with g = 0.2 cm the rolls meet y = +-3 cm at z ~ 16.5 cm (= z2 of Table 3).
     z = roll_meets_wall_z(0.05, 0.002, 0.21, 0.03)
     assert z == pytest.approx(0.165, abs=1e-3)
     # Exact check of the circle: the point lies on the roll surface.
@@ -87,7 +87,7 @@ def test_validation_cli_reports_one_line_and_no_traceback(tmp_path):
 
 def test_steady_mode_spinup_looser_than_the_record_tolerance_is_refused():
     # fem.time.mode steady records the spun-up state: a spin-up stopping at 2 % imbalance would fail
-    # the 1 % record check only after the whole solve (the demo scene did, 2026-12-13)
+    # the 1 % record check only after the whole solve (a demo-sized run would)
     with pytest.raises(ConfigError, match=r"fem\.time\.spinup_tolerance.*record_mass_tolerance"):
         validate_config(load_config("uniform-feed", {"fem": {"time": {"spinup_tolerance": 0.02}}}))
     validate_config(load_config("uniform-feed", {"fem": {"time": {"spinup_tolerance": 0.02, "mode": "periodic"}}}))

@@ -11,7 +11,7 @@ missing samples come from Keys' boundary extrapolation c₋₁ = 3c₀ − 3c₁
 c_N = 3c_{N−1} − 3c_{N−2} + c_{N−3}), which keeps third-order accuracy and reproduces quadratics
 exactly up to the boundary.
 
-Policy for target points the CG data do not cover (``regrid.outside_policy``; DESIGN §5):
+Policy for target points the CG data do not cover (``regrid.outside_policy``; docs/method.md §5):
 
 * ``nearest_valid`` — masked CG nodes (no particle within D) are first filled with the value of the
   nearest defined CG node (Euclidean distance in metres); target points outside the CG node

@@ -5,7 +5,7 @@ The FEM inlet node set is :func:`workflow_scripts.feed.inlet_field.fem_inlet_nod
 FEM mesh also uses); the file is written by :func:`workflow_scripts.feed.inlet_field.write_inlet_velocity`:
 ``bridge/inlet_velocity_dem.txt`` + ``bridge/inlet_velocity_dem.json``. The sidecar records the
 outside/masked policy (see :mod:`workflow_scripts.bridge.keys`), the phase sampling, and the DEM inlet
-solid fraction next to the FEM inlet relative density (DESIGN §6), plus the solid volume flow the
+solid fraction next to the FEM inlet relative density (docs/method.md §6), plus the solid volume flow the
 DEM measured at z1 against the one the FEM inlet will impose (ρ_in ∫ v_z dA), so a mismatch is
 visible. Plot: ``bridge/fig13_inlet_regrid.png`` (CG field and FEM inlet field at t* = 0).
 

@@ -3,7 +3,7 @@
 Eq. 11: ⟨v(r; t*)⟩ = (1/N) Σ_{n=1..N} v(r; t0 + t* + (n − 1) T_S), for t* in [0, T_S).
 
 Phases: t*_q = q T_S / n_phases, q = 0 … n_phases − 1 with n_phases = T_S/Δt when that is an
-integer (125 at 48 rpm and Δt = 0.01 s). DECISION (DESIGN §4): when T_S/Δt is not an integer,
+integer (125 at 48 rpm and Δt = 0.01 s). DECISION (docs/method.md §4): when T_S/Δt is not an integer,
 n_phases = floor(T_S/Δt) and each sample is interpolated linearly in time between the two
 bracketing snapshots; ``phase_sampling`` in the output metadata says which case applied. A node's
 average uses only the turns in which it is defined (a masked sample is skipped, not counted as

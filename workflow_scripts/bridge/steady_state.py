@@ -1,4 +1,4 @@
-"""Stage: steady state of the DEM run from its throughput record (Eq. 9; DESIGN §3).
+"""Stage: steady state of the DEM run from its throughput record (Eq. 9; docs/method.md §3).
 
 Inputs: ``dem/throughput.csv``, ``dem/run.json``. Outputs: ``bridge/steady_state.json`` (steady
 time, recording window aligned to whole screw periods, V_steady and S per station),

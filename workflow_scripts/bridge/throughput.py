@@ -1,4 +1,4 @@
-"""Steady-state detection from the DEM throughput (Mazor et al. 2018, §3, Eq. 9; DESIGN §3).
+"""Steady-state detection from the DEM throughput (Mazor et al. 2018, §3, Eq. 9; docs/method.md §3).
 
 V(z; t) is the particle volume crossing station z during the output interval ending at t. The raw
 per-interval values pulse once per screw turn, so V is first smoothed by a sliding mean over
@@ -7,13 +7,13 @@ per-interval values pulse once per screw turn, so V is first smoothed by a slidi
 
     S(z; t) = |V̄(z; t) − V_steady(z)| / V_steady(z)                          (Eq. 9)
 
-DECISION (DESIGN: "steady from the first t after which S < tol on every plane for at least one
+DECISION (the method says "steady from the first t after which S < tol on every plane for at least one
 screw period"): the run is steady from the first t at which S < ``tolerance`` on every station and
 stays so for ``hold_turns`` periods. The window is centred so the detected time is an unbiased
 estimate of when the signal enters the tolerance band (a trailing window reports half a window
 late, a leading one half a window early).
 Recording starts at the first t ≥ t_steady with t = t_ref + k T_S, k integer: screw phase t* = 0 is
-a fixed screw angle. t_ref = 0 (``phase_origin: absolute``, DESIGN §3: whole multiples of T_S) or
+a fixed screw angle. t_ref = 0 (``phase_origin: absolute``, docs/method.md §3: whole multiples of T_S) or
 the DEM's recording start (``phase_origin: dem_recording``, for short scenes whose recording phase
 does not start on a multiple of T_S); the screw angle at t* = 0 is recorded either way.
 """
@@ -175,7 +175,7 @@ def analyse(table: ThroughputTable, period: float, tolerance: float, smoothing_t
             f"{tolerance} on every station for {hold_turns:g} screw period(s) between t = "
             f"{table.times[0]:.4g} s and {table.times[-1]:.4g} s:\n{lines}\n"
             "What to change: simulate longer (dem.phases.transient_time / steady_turns), check that the "
-            "roll outflow can take the screw's delivery (dem.gap, operation.roll_rpm; DESIGN §10), smooth "
+            "roll outflow can take the screw's delivery (dem.gap, operation.roll_rpm; docs/method.md §10), smooth "
             "more (steady_state.smoothing_turns) or, knowingly, relax steady_state.tolerance.", summary)
     t_steady = float(table.times[k])
     t_start = next_period_start(t_steady, period, phase_origin)

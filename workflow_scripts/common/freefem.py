@@ -6,7 +6,7 @@ Contract shared by every FreeFEM stage:
   (one ``real/int/string name = value;`` line per parameter); ``.edp`` scripts hold no magic
   numbers and ``include "params.idp"``.
 * :func:`run_freefem` starts ``FreeFem++`` with the run directory as working directory,
-  ``FF_LOADPATH=/usr/lib/freefem++`` (plugins load only from there on Debian, DESIGN §10) and
+  ``FF_LOADPATH=/usr/lib/freefem++`` (plugins load only from there on Debian, docs/method.md §10) and
   ``FF_INCLUDEPATH=<repo>/freefem`` (shared ``.idp`` includes). FreeFEM may exit 0 after a
   compile or runtime error, so the log is scanned as well as the exit status.
 """

@@ -61,7 +61,7 @@ def roll_meets_wall_z(roll_radius: float, gap: float, center_z: float, half_side
 
 
 def cg_grid_spacing(cfg: Mapping) -> tuple[float, float]:
-    """(dx, dy) = (l/(NX+1), l/(NY+1)) [m] of the coarse-graining grid (DESIGN §4)."""
+    """(dx, dy) = (l/(NX+1), l/(NY+1)) [m] of the coarse-graining grid (docs/method.md §4)."""
     cg = cfg["coarse_graining"]
     side = float(cg["side"])
     return side / (int(cg["nx"]) + 1), side / (int(cg["ny"]) + 1)
@@ -142,7 +142,7 @@ def check_geometry(cfg: Mapping) -> list[ConfigProblem]:
     if not float(hp["height"]) > rc:
         out.append(ConfigProblem("geometry.hopper.height", hp["height"],
                                  f"must exceed geometry.casing.radius = {rc} (walls start on the barrel)"))
-    # Rolls must meet the chamber walls near z2, for the FEM gap and for the DEM gap (DESIGN §1).
+    # Rolls must meet the chamber walls near z2, for the FEM gap and for the DEM gap (docs/method.md §1).
     tol = float(g["mesh"].get("z2_tolerance", 0.002))
     radius = 0.5 * float(rl["diameter"])
     for key, gap in (("geometry.rolls.gap", float(rl["gap"])), ("dem.gap", float(cfg["dem"]["gap"]))):
@@ -169,7 +169,7 @@ def check_dem(cfg: Mapping) -> list[ConfigProblem]:
                                  f"must exceed the largest particle diameter {2 * r_max:.4g} m or nothing leaves"))
     if not float(d["gap"]) >= float(g["rolls"]["gap"]):
         out.append(ConfigProblem("dem.gap", d["gap"],
-                                 f"must be >= the FEM gap geometry.rolls.gap = {g['rolls']['gap']} (DESIGN §1)"))
+                                 f"must be >= the FEM gap geometry.rolls.gap = {g['rolls']['gap']} (docs/method.md §1)"))
     scale = float(d["knobs"].get("stiffness_scale", 1.0))
     dt_r = rayleigh_timestep(r_min, float(d["particle"]["density"]),
                              float(d["particle"]["youngs_modulus"]) * scale,
@@ -202,7 +202,7 @@ def check_dem(cfg: Mapping) -> list[ConfigProblem]:
 
 
 def check_dem_run(cfg: Mapping) -> list[ConfigProblem]:
-    """DEM run layout (owner: DEM stage): phases on the output grid, insertion upstream of z0,
+    """DEM run layout : phases on the output grid, insertion upstream of z0,
     an insertion box that fits the particles."""
     d = cfg["dem"]
     g = cfg["geometry"]
@@ -261,7 +261,7 @@ def check_cg_grid(cfg: Mapping, r_max: float | None = None) -> list[ConfigProble
 
 
 def check_bridge_window(cfg: Mapping) -> list[ConfigProblem]:
-    """Bridge (owner: CG stage; DESIGN §3): the DEM record can hold the averaged turns.
+    """Bridge : the DEM record can hold the averaged turns.
 
     Recording starts at t_ref + k T_S on or after the steady time (t_ref = 0 for phase_origin
     absolute, the DEM's recording start for dem_recording). Necessary condition, checked before

@@ -1,4 +1,4 @@
-"""LIGGGHTS input for the screw-feeder DEM, rendered from config (DESIGN §2; Mazor §2.3, Table 2).
+"""LIGGGHTS input for the screw-feeder DEM, rendered from config (docs/method.md §2; Mazor §2.3, Table 2).
 
 Physics in :func:`dem_parameters` (pure: config + geometry.json -> numbers), the lattice pre-fill
 in :func:`prefill_particles` (pure numpy), text in :func:`render_input` (a ``string.Template``
@@ -25,7 +25,7 @@ from t = 0.
 Screw sense: a right-handed flight conveys towards +z when it turns clockwise seen from +z
 (omega_z < 0); geometry.json records the sign. The shaft and the rolls are static meshes with a
 surface velocity (``surface_ang_vel``; a revolved surface turning about its own axis does not
-move, DESIGN §10), the flight is a moving mesh (``move/mesh rotate/variable``).
+move, docs/method.md §10), the flight is a moving mesh (``move/mesh rotate/variable``).
 """
 import hashlib
 import json
@@ -48,7 +48,7 @@ ROTATING_STATIC = ("screw_shaft", "roll_upper", "roll_lower")   # surface_ang_ve
 def rayleigh_timestep(radius, density, youngs_modulus, poisson_ratio):
     """Rayleigh time step dt_R = pi r sqrt(rho/G) / (0.1631 nu + 0.8766), G = E/(2(1+nu)) [s].
 
-    DESIGN §2; vectorised over numpy arrays.
+    docs/method.md §2; vectorised over numpy arrays.
     """
     shear = np.asarray(youngs_modulus) / (2.0 * (1.0 + np.asarray(poisson_ratio)))
     return math.pi * np.asarray(radius) * np.sqrt(np.asarray(density) / shear) / (
@@ -90,7 +90,7 @@ class DemConfigError(ValueError):
 def dem_parameters(cfg: Mapping, geometry_info: Mapping) -> dict:
     """Every number the LIGGGHTS input needs, SI units, from the config and geometry.json.
 
-    Raises DemConfigError if dt exceeds rayleigh_fraction x dt_R (DESIGN §2), or if the
+    Raises DemConfigError if dt exceeds rayleigh_fraction x dt_R (docs/method.md §2), or if the
     output interval or phase durations are not whole multiples of dt.
     """
     d = cfg["dem"]
@@ -215,7 +215,7 @@ def dem_parameters(cfg: Mapping, geometry_info: Mapping) -> dict:
 
 
 # ------------------------------------------------------------------------------------------------
-# lattice pre-fill (DESIGN §10: pre-filling the channel and chamber shortens the loading phase)
+# lattice pre-fill (docs/method.md §10: pre-filling the channel and chamber shortens the loading phase)
 def fcc_lattice(lo, hi, spacing: float) -> np.ndarray:
     """Face-centred cubic points with nearest-neighbour distance ``spacing`` inside the box."""
     a = spacing * math.sqrt(2.0)                                  # cubic cell edge
@@ -485,7 +485,7 @@ fix tscheck all check/timestep/gran $output_every $rayleigh_fraction 0.5 warn no
 """)
 
 BOOKKEEPING = string.Template("""
-# station bookkeeping (DESIGN §3): mass and number downstream of each station, and the slab
+# station bookkeeping (docs/method.md §3): mass and number downstream of each station, and the slab
 # sums for mean v_z (|z - z_s| <= $station_halfwidth m); the runner differences them per interval
 $station_variables
 compute stations all reduce sum $station_reduce

@@ -1,6 +1,6 @@
 """DEM outputs for the downstream stages, from the LIGGGHTS work directory (contract in rules/dem.smk).
 
-Throughput (DESIGN §3, Mazor Eq. 9 input): for station z_s the net particle volume crossing the
+Throughput (docs/method.md §3, Mazor Eq. 9 input): for station z_s the net particle volume crossing the
 plane towards +z during (t - Δt, t] is
 
     V(z_s; t) = [M_down(z_s, t) - M_down(z_s, t - Δt) + M_removed(t) - M_removed(t - Δt)] / rho

@@ -17,7 +17,7 @@ by the resumed segment), records of older segments are cut at S when merged, so 
 lost or duplicated (LIGGGHTS does not restore the removed-particle count from a restart; see
 removed_offset). Progress (simulated time, phase, steps/s, ETA) goes to stdout/log.
 
-Guards (DESIGN §2): dt against the Rayleigh limit before the run (dem_input.dem_parameters) and
+Guards (docs/method.md §2): dt against the Rayleigh limit before the run (dem_input.dem_parameters) and
 during it (fix check/timestep/gran); lost particles / inserted > dem.guards.max_lost_fraction or
 max overlap / r_min > dem.guards.max_overlap_ratio stop the run with a DemRunError.
 
@@ -138,7 +138,7 @@ def liggghts_command(input_file: str, processes: int) -> list[str]:
         mpi = ["mpirun"] + (["--allow-run-as-root"] if hasattr(os, "geteuid") and os.geteuid() == 0 else [])
         cmd = mpi + ["-np", str(processes)] + cmd
     stdbuf = shutil.which("stdbuf")
-    return ([stdbuf, "-o0", "-e0"] if stdbuf else []) + cmd   # DESIGN §10: unbuffered, or errors are lost
+    return ([stdbuf, "-o0", "-e0"] if stdbuf else []) + cmd   # docs/method.md §10: unbuffered, or errors are lost
 
 
 def run_liggghts(cfg: Mapping, p: Mapping, work: Path, processes: int = 1, echo=print,

@@ -1,9 +1,9 @@
 """The FEM inlet: its node set, the inlet-velocity file, and the feeds that need no DEM.
 
 One definition of the inlet node set serves the regrid stage (DEM feed), the feed stage (uniform,
-analytic and file feeds) and the FEM mesh, so their nodes coincide (DESIGN §5).
+analytic and file feeds) and the FEM mesh, so their nodes coincide (docs/method.md §5).
 
-Inlet (DESIGN §1, §6): the plane z = z1 (screw tip), over the chamber section there, the square
+Inlet (docs/method.md §1, §6): the plane z = z1 (screw tip), over the chamber section there, the square
 |x|, |y| <= w/2 with w = geometry.chamber.side. The nodes are a structured grid of
 fem.mesh.inlet_nx x fem.mesh.inlet_ny points, uniformly spaced with the boundary included,
 x fastest (node k = j*nx + i). In plane strain (fem.dimension = 2) they are inlet_ny points along y
@@ -20,7 +20,7 @@ File format ``inlet_velocity.txt`` (whitespace-separated numbers, read by FreeFE
     t_1
     ...
 
-Only the axial component is prescribed (DESIGN §6: fixing the tangential components forces
+Only the axial component is prescribed (docs/method.md §6: fixing the tangential components forces
 compaction in the inlet corners). Metadata goes to a JSON sidecar ``inlet_velocity.json``.
 """
 
@@ -94,7 +94,7 @@ def plane_strain_inlet_velocity(vz3d: np.ndarray, cfg: Mapping) -> np.ndarray:
     w_R at z2, so the powder that enters over W leaves over w_R. Feeding the section with the
     mid-plane profile v_z(0, y) would give the plane-strain gap a mass flow W / w_R (1.58 for the
     Komarek chamber) times too small, i.e. a gap density 37 % below the machine's mass balance
-    (DESIGN §6: ρ_gap v_exit g w_R = ρ_in ∫ v_z dA). With this definition ∫ v_2D dy = ∫∫ v_z dA / w_R
+    (docs/method.md §6: ρ_gap v_exit g w_R = ρ_in ∫ v_z dA). With this definition ∫ v_2D dy = ∫∫ v_z dA / w_R
     and the plane-strain mass balance is the 3-D one exactly; the velocity is the x-average scaled
     by W / w_R.
     """

@@ -1,8 +1,8 @@
-"""A-priori mass balance of the compaction region (DESIGN §6), checked before any FEM solve.
+"""A-priori mass balance of the compaction region (docs/method.md §6), checked before any FEM solve.
 
 With a prescribed inlet velocity and a fixed gap, steady state (period-averaged) requires
 
-    rho_gap * v_exit * g * w_R = rho_in * ∫ v_z dA                                    (DESIGN §6)
+    rho_gap * v_exit * g * w_R = rho_in * ∫ v_z dA                                    (docs/method.md §6)
 
 where v_exit ≈ ω R is the roll surface speed at the narrowest gap. In plane strain (fem.dimension =
 2) everything is per metre of roll width: w_R = 1 and ∫ v_z dA becomes ∫ v_z dy over the inlet

@@ -1,4 +1,4 @@
-"""FEM compaction stage: parameters for FreeFEM, the run, and the checked output tables (DESIGN §6).
+"""FEM compaction stage: parameters for FreeFEM, the run, and the checked output tables (docs/method.md §6).
 
 Plane strain (fem.dimension = 2) runs ``freefem/plane_strain/compaction2d.edp`` in the (y, z)
 section normal to the roll axis; fem.dimension = 3 hands over to the 3-D solver
@@ -12,19 +12,19 @@ section normal to the roll axis; fem.dimension = 3 hands over to the 3-D solver
    ``gap.csv``, ``roll_profile.csv``, ``mass_flux.csv`` and ``summary.json`` in the output folder,
    with ``vtk/*.vtu`` snapshots.
 
-Formulation (DECISION, DESIGN §6 allows either): semi-implicit "barotropic cap" flow. The mean
+Formulation (DECISION, docs/method.md §6 allows either): semi-implicit "barotropic cap" flow. The mean
 stress is the DPC cap at the current density and von Mises stress, pCap(rho, q) (Mazor Eq. 4); the
 deviatoric stress is non-dilatant viscoplastic with the cap's largest shear strength B' X(rho);
 each step adds the implicit volumetric term dt K_t (div u - div u^n), K_t = rho dp_b/drho, which
 vanishes at a steady state (so the steady state does not depend on dt). Coulomb friction uses the
 penalty contact reaction. Anderson-accelerated Picard per step, implicit conservative upwind
 density transport, spin-up in pseudo-time with local steps (half a cell transit each,
-fem.time.spinup_cfl: at CFL 1 the high-density nip kept oscillating, issue #9) to the steady state
+fem.time.spinup_cfl: at CFL 1 the high-density nip kept oscillating) to the steady state
 of the period-mean feed, then the recorded run in physical time (fem.time.mode periodic). A feed
 with more than one distinct phase first runs transient screw periods with the periodic inlet until
 the gap density and pressure repeat from period to period (fem.time.periodic_tolerance, at most
 fem.time.max_transient_periods; transient_parameters); a one-phase feed settles under the mean feed.
-Physical-time behaviour (issue #9, measured on the uniform feed): near the rolls' capacity
+Physical-time behaviour (measured on the uniform feed): near the rolls' capacity
 (rho_gap 0.76) the recorded run stays at the spun-up steady state; for under-fed rolls (rho_gap 0.57,
 the feed zone dilated below the inlet density) it drifts away, faster with a smaller time step, i.e.
 the model's state itself is unstable in physical time there (not a time-step error). Details and the
@@ -119,7 +119,7 @@ def fem_parameters(cfg: Mapping, inlet_file: str | Path) -> dict:
         "dtSpinup": float(_get(tcfg, "spinup_step", 2.0)),
         "spinupCfl": float(_get(tcfg, "spinup_cfl", 1.0)),
         "nSpinupMax": int(_get(tcfg, "spinup_max_steps", 200)),
-        # steady mode records the spun-up state itself; only a recorded run settles first (issue #9)
+        # steady mode records the spun-up state itself; only a recorded run settles first
         "nSettleMax": 0 if mode == "steady" else int(_get(tcfg, "settle_max_steps", 2000)),
         "dtSettle": step,          # a steady feed settles at the recorded step and must settle
         "settleRequired": 1,       # (transient_parameters changes these for a periodic feed)
@@ -153,7 +153,7 @@ def steady_feed(vz: np.ndarray) -> bool:
 
 
 def transient_parameters(cfg: Mapping, vz: np.ndarray, period: float) -> dict:
-    """The time-loop parameters that depend on the feed (both dimensions; issue #6 "time loop").
+    """The time-loop parameters that depend on the feed (both dimensions).
 
     fem.time.mode periodic with a feed of more than one distinct phase: after the spin-up, whole
     screw periods with the periodic inlet until the gap density and pressure repeat from period to
@@ -421,7 +421,7 @@ def check_recorded_run(cfg: Mapping, summary: Mapping, params: Mapping, vz: np.n
     periods = summary.get("period_mass_relative_difference") or []
     if steady:
         imbalance, what = summary["max_step_mass_relative_difference"], "largest per-step"
-    elif periods:   # issue #6: mass in = mass out per screw period once periodic
+    elif periods:   # mass in = mass out per screw period once periodic
         imbalance, what = max(periods), "largest per-screw-period"
     else:
         imbalance, what = summary["mass_relative_difference"], "run-mean"
@@ -487,13 +487,13 @@ def run_fem2d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
     params.update(material_parameters(cfg))
     # DECISION (periodic feeds whose single phases the rolls could not take, e.g. a one-turn coarse
     # DEM feed asking rho_gap 0.01 ... 2.6 per phase): only the period mean is a condition (checked
-    # above, DESIGN §6); the powder in the nip buffers the phases. Such a feed is reported here, and
+    # above, docs/method.md §6); the powder in the nip buffers the phases. Such a feed is reported here, and
     # the physical-time run stops with an error if the density leaves (0, 1) at any step (no clipping).
     lo, hi = balance["gap_density_required_min_phase"], balance["gap_density_required_max_phase"]
     if params["nRecord"] > 0 and (hi >= 1.0 or lo < balance["inlet_relative_density"]):
         print(f"rollsim FEM warning: single inlet phases ask a gap density {lo:.3g} ... {hi:.3g}, outside "
               f"(fem.inlet_relative_density = {balance['inlet_relative_density']}, 1); only the period mean "
-              f"{balance['gap_density_required']:.3g} must lie inside (DESIGN §6). The recorded run stops "
+              f"{balance['gap_density_required']:.3g} must lie inside (docs/method.md §6). The recorded run stops "
               f"if the density leaves (0, 1).", file=sys.stderr)
     if _get(cfg["fem"]["time"], "prefill_nip", True):
         params["rhoInitialGap"] = float(balance["gap_density_required"])

@@ -1,4 +1,4 @@
-"""Plots of the FEM stage's tables (DESIGN §6 outputs), for people who would rather look than read.
+"""Plots of the FEM stage's tables (docs/method.md §6 outputs), for people who would rather look than read.
 
 Reads what ``fem_solve`` writes (roll_profile.csv, gap.csv, mass_flux.csv, solver_history.csv,
 summary.json) and draws

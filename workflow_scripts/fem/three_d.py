@@ -1,4 +1,4 @@
-"""3-D FEM compaction stage (fem.dimension = 3; DESIGN §6, issue #6).
+"""3-D FEM compaction stage (fem.dimension = 3; docs/method.md §6).
 
 Runs ``freefem/compaction3d/compaction3d.edp``: the powder between the inlet plane z1 and the
 narrowest gap z4 over the full width (no symmetry plane), bounded by the chamber walls (top/bottom
@@ -266,7 +266,7 @@ def run_fem3d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
     return summary
 
 
-# Measured (session 7, 5 x 7 x 8 mesh, cheek friction 0.4, wall-friction cap at the mean stress,
+# Measured (5 x 7 x 8 mesh, cheek friction 0.4, wall-friction cap at the mean stress,
 # README "3-D feed limit"): the spin-up settles at a mean inlet speed / roll surface speed of 0.076
 # (uniform feed, 86 steps); at 0.080 (the demo DEM feed at 30 rpm) a feed-zone cell at the taper /
 # cheek-plate junction keeps reaching rho = 1, density steps are rejected and the gap state

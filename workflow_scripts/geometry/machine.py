@@ -1,6 +1,6 @@
 """Machine geometry generated from config: triangle meshes of the screw feeder and roll press.
 
-Frame (DESIGN §1): screw axis = z, powder flows towards +z, roll axes parallel to x, rolls stacked
+Frame (docs/method.md §1): screw axis = z, powder flows towards +z, roll axes parallel to x, rolls stacked
 in y with the gap centred on y = 0, +y is up (gravity along -y). SI units (m).
 
 Every mesh is a pair ``(points, triangles)``: ``points`` a float array (n, 3) in m, ``triangles``
@@ -416,7 +416,7 @@ def end_plate_mesh(cfg: Mapping) -> Mesh:
 
 def roll_contact_z(radius: float, gap: float, half_height: float, z_centre: float) -> float:
     """z (m) upstream of the nip where the roll surface y_s(z) = (R + g/2) - sqrt(R^2 - (z - z4)^2)
-    reaches y = half_height (DESIGN §1): z = z4 - sqrt(R^2 - (R + g/2 - half_height)^2)."""
+    reaches y = half_height (docs/method.md §1): z = z4 - sqrt(R^2 - (R + g/2 - half_height)^2)."""
     c = radius + gap / 2 - half_height
     if not 0 <= c < radius:
         raise ValueError(f"rolls (R = {radius}, gap = {gap}) do not meet y = {half_height}")
@@ -588,7 +588,7 @@ def derived_quantities(cfg: Mapping, gap: float, components: Mapping[str, Mesh] 
 
 
 def check_z2(cfg: Mapping, derived: Mapping) -> None:
-    """Refuse a geometry whose rolls do not meet the chamber walls at stations.z2 (DESIGN §1)."""
+    """Refuse a geometry whose rolls do not meet the chamber walls at stations.z2 (docs/method.md §1)."""
     tol = float(cfg["geometry"]["mesh"]["z2_tolerance"])
     for key in ("z2_formula", "z2_mesh_upper", "z2_mesh_lower"):
         if abs(derived[key] - derived["z2_station"]) > tol:

@@ -1,11 +1,11 @@
-"""Cross-check of the plane-strain / 3-D FEM against Johanson's rolling theory (DESIGN §9).
+"""Cross-check of the plane-strain / 3-D FEM against Johanson's rolling theory (docs/method.md §9).
 
 Inputs (the FEM contract, results/<scene>/fem/):
 
 * ``roll_profile.csv`` with columns time [s], roll (label), angle_deg [deg], pressure [Pa],
   shear [Pa]: the roll-surface contact traction per time step. The angle is taken as the angle
   from the line of roll centres, growing upstream; its absolute value is used, so either sign
-  convention works (the FEM domain ends at the narrowest gap, DESIGN §6).
+  convention works (the FEM domain ends at the narrowest gap, docs/method.md §6).
 * ``summary.json``: the FEM's own numbers. The cross-check reads the gap density from it
   (keys tried in order: ``gap_density``, ``gap_relative_density``, ``rho_gap``) and copies the
   other numbers it finds into the table as reported by the FEM.

@@ -1,13 +1,13 @@
 """Density-dependent Drucker-Prager Cap (DPC) material, Abaqus form (Mazor et al. 2018, Eqs. 1-5).
 
-Conventions (DESIGN §6):
+Conventions (docs/method.md §6):
 
 * Stress tensors are continuum-mechanics tensors (tension positive, Pa); the invariants are
   ``p = -tr(sigma)/3`` (compression positive, Eq. 2) and ``q`` = von Mises stress (Eq. 3).
 * Strain increments are tension positive; the plastic volumetric *compaction* ``dv`` is positive
   when the powder densifies, so the relative density updates as ``rho_new = rho * exp(dv)``.
 * Every material parameter is a function of one relative density ``rho`` (solid fraction).
-  DECISION (DESIGN is silent): in an elastoplastic update the yield surface hardens with the
+  DECISION (the method is silent): in an elastoplastic update the yield surface hardens with the
   *plastic* relative density ``rho_p = rho_0 exp(eps_v^p)`` (the Abaqus ``*CAP HARDENING`` law is a
   function of the volumetric plastic strain), and elasticity is secant, ``sigma = C(rho_p) : eps_e``
   (see the note above :func:`return_map_pq` for why not hypoelastic). The total (in-die) density is
@@ -261,7 +261,7 @@ def _params(mat: Material, rho):
 
 
 def cap_origin(mat: Material, rho):
-    """p_a [Pa] from p_b = p_a + R (d + p_a tan beta) (Abaqus cap hardening; DESIGN §6)."""
+    """p_a [Pa] from p_b = p_a + R (d + p_a tan beta) (Abaqus cap hardening; docs/method.md §6)."""
     return _params(mat, rho)[5]
 
 
@@ -348,7 +348,7 @@ def elastic_moduli(mat: Material, rho):
 # ---------------------------------------------------------------------------------------------
 # Stress-point return (incremental elastoplastic update, backward Euler)
 #
-# DECISION (DESIGN is silent): elasticity is *secant* in the elastic strain, sigma = C(rho_p) : eps_e,
+# DECISION (the method is silent): elasticity is *secant* in the elastic strain, sigma = C(rho_p) : eps_e,
 # with K(rho_p), G(rho_p) at the current plastic density, evaluated implicitly in the return. A
 # hypoelastic rate form with density-dependent moduli locks in the large compliant strain of the
 # loose powder (MCC: E(0.3) = 46 MPa) as unrecoverable "elastic" strain: on the closed-die path it

@@ -1,4 +1,4 @@
-"""Ribbon assembly and its signal analysis (DESIGN §7; Mazor §5, Figs. 18-19).
+"""Ribbon assembly and its signal analysis (docs/method.md §7; Mazor §5, Figs. 18-19).
 
 The FEM writes, every time step, the relative density and the roll contact pressure across the
 width at the narrowest gap. A slice that leaves the gap at time t sits, in the ribbon, at the
@@ -183,7 +183,7 @@ def periodic_series(phase_times: np.ndarray, phase_values: np.ndarray, period: f
 
 def inlet_to_gap_lag(times: np.ndarray, inflow: np.ndarray, gap_signal: np.ndarray, period: float,
                      rel_tol: float = 1e-6) -> dict:
-    """Phase lag [s] of a gap signal behind the inlet inflow at the screw period (DESIGN §7).
+    """Phase lag [s] of a gap signal behind the inlet inflow at the screw period (docs/method.md §7).
 
     Both signals are sampled at ``times`` (uniform, at least one whole period). The lag is the time
     by which the gap signal's component at 1/period follows the inflow's, in [0, period); with the
