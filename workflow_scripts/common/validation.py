@@ -45,7 +45,7 @@ class ConfigError(ValueError):
 def particle_radius_range(cfg: Mapping) -> tuple[float, float]:
     """(r_min, r_max) [m] of the DEM particles after the size knob."""
     p = cfg["dem"]["particle"]
-    r = float(p["radius"]) * float(cfg["dem"]["knobs"].get("size_scale", 1.0))
+    r = float(p["radius"]) * float(cfg["dem"]["knobs"]["size_scale"])
     s = float(p["radius_spread"])
     return r * (1.0 - s), r * (1.0 + s)
 
@@ -69,7 +69,7 @@ def cg_grid_spacing(cfg: Mapping) -> tuple[float, float]:
 
 def cg_width(cfg: Mapping) -> float:
     """Coarse-graining width D = width_over_radius * r_P (after the size knob) [m]."""
-    r = float(cfg["dem"]["particle"]["radius"]) * float(cfg["dem"]["knobs"].get("size_scale", 1.0))
+    r = float(cfg["dem"]["particle"]["radius"]) * float(cfg["dem"]["knobs"]["size_scale"])
     return float(cfg["coarse_graining"]["width_over_radius"]) * r
 
 

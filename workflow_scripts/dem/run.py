@@ -267,7 +267,7 @@ def run_dem(cfg: Mapping, geometry_dir: Path, work: Path, out: Path, processes: 
 
 
 def main(argv: list[str] | None = None) -> int:
-    from workflow_scripts.common.config import load_config
+    from workflow_scripts.common.validation import load_validated_or_exit
 
     ap = argparse.ArgumentParser(description="Run the screw-feeder DEM (LIGGGHTS).")
     ap.add_argument("--scene", default=None)
@@ -280,9 +280,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="stop at this simulated time (s, a multiple of the output interval; default: the full run)")
     args = ap.parse_args(argv)
     overlays = ([args.scene] if args.scene else []) + args.override
-    cfg = load_config(*overlays)
-    from workflow_scripts.common.validation import validate_config
-    cfg = validate_config(cfg)
+    cfg = load_validated_or_exit(*overlays)
     try:
         end_step = None
         if args.end_time is not None:

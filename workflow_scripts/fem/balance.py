@@ -153,7 +153,7 @@ def check_feed(cfg: Mapping, nodes: np.ndarray, times: np.ndarray, vz: np.ndarra
     if time_step is not None and len(q_phase) > 1:
         q_sampled = sampled_period_mean(q_phase, times, period, float(time_step))
         error = abs(q_sampled / q_mean - 1.0)
-        tol = float(cfg["fem"]["time"].get("record_mass_tolerance", 0.01))
+        tol = float(cfg["fem"]["time"]["record_mass_tolerance"])
         result.update({"inflow_rate_sampled_mean": q_sampled, "inflow_sampling_error": error})
         if error > tol:
             raise FeedRejected(

@@ -18,14 +18,14 @@ from workflow_scripts.fem.balance import FeedRejected, check_inlet_file
 
 
 def main(argv: list[str] | None = None) -> int:
-    from workflow_scripts.common.config import load_config
+    from workflow_scripts.common.validation import load_validated_or_exit
 
     ap = argparse.ArgumentParser(description="A-priori mass balance of the FEM feed")
     ap.add_argument("--scene", action="append", default=[], help="scene name or overlay YAML (repeatable)")
     ap.add_argument("--inlet", required=True, help="inlet_velocity.txt")
     ap.add_argument("--out", help="write the balance as JSON here")
     args = ap.parse_args(argv)
-    cfg = load_config(*args.scene)
+    cfg = load_validated_or_exit(*args.scene)
     try:
         result = check_inlet_file(cfg, args.inlet)
     except FeedRejected as exc:

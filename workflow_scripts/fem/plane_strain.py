@@ -67,8 +67,10 @@ class FemError(RuntimeError):
 
 
 # ------------------------------------------------------------------------------- parameters
-def _get(d: Mapping, key: str, default):
-    return d.get(key, default) if isinstance(d, Mapping) else default
+def cap_flow_rule(fem: Mapping) -> str:
+    """fem.cap_flow_rule, or the per-dimension choice when it is absent (associated in 3-D, corner in
+    plane strain; config/config.yaml has the measurements behind it)."""
+    return fem.get("cap_flow_rule") or ("associated" if int(fem["dimension"]) == 3 else "corner")
 
 
 def fem_parameters(cfg: Mapping, inlet_file: str | Path) -> dict:
@@ -78,9 +80,9 @@ def fem_parameters(cfg: Mapping, inlet_file: str | Path) -> dict:
     mesh = fem["mesh"]
     tcfg = fem["time"]
     solver = fem["solver"]
-    out = _get(fem, "output", {})
+    out = fem["output"]
     step = float(tcfg["step"])
-    mode = _get(tcfg, "mode", "periodic")
+    mode = tcfg["mode"]
     if mode not in ("steady", "periodic"):
         raise ValueError(f"fem.time.mode = {mode!r}: must be steady or periodic")
     n_record = int(round(float(tcfg["screw_periods"]) * screw_period(cfg) / step))
@@ -89,10 +91,10 @@ def fem_parameters(cfg: Mapping, inlet_file: str | Path) -> dict:
     elif n_record < 1:
         raise ValueError(f"fem.time.screw_periods = {tcfg['screw_periods']}: fewer than one step of "
                          f"fem.time.step = {step} s")
-    outlet = _get(fem, "outlet", "traction_free")
+    outlet = fem["outlet"]
     if outlet not in ("traction_free", "roll_speed"):
         raise ValueError(f"fem.outlet = {outlet!r}: must be traction_free or roll_speed")
-    grading = float(_get(mesh, "roll_grading", 8.0))
+    grading = float(mesh["roll_grading"])
     if not grading > 1.0:
         raise ValueError(f"fem.mesh.roll_grading = {grading}: must be > 1 (entry / gap segment length)")
     return {
@@ -105,42 +107,41 @@ def fem_parameters(cfg: Mapping, inlet_file: str | Path) -> dict:
         "rhoInlet": float(fem["inlet_relative_density"]),
         "rhoTrue": float(cfg["dem"]["particle"]["density"]),
         "muRoll": float(fem["friction_roll"]),
-        "muWall": float(_get(fem, "friction_chamber", 0.0)),   # plane strain: the chamber walls y = ±w/2
+        "muWall": float(fem["friction_chamber"]),   # plane strain: the chamber walls y = ±w/2
         # cap flow rule (freefem/barotropic_cap.idp): absent, associated in 3-D and corner in plane
         # strain (config/config.yaml has the measurements behind the per-dimension default)
-        "capFlowAssociated": int(str(_get(fem, "cap_flow_rule",
-                                          "associated" if int(fem["dimension"]) == 3 else "corner")) == "associated"),
+        "capFlowAssociated": int(cap_flow_rule(fem) == "associated"),
         "inletNy": int(mesh["inlet_ny"]),
         "nRollSeg": int(mesh["n_axial"]),
         "rollGrading": grading,
         "dtRecord": step,
         "nRecord": n_record,
         "steadyOnly": int(mode == "steady"),
-        "dtSpinup": float(_get(tcfg, "spinup_step", 2.0)),
-        "spinupCfl": float(_get(tcfg, "spinup_cfl", 1.0)),
-        "nSpinupMax": int(_get(tcfg, "spinup_max_steps", 200)),
+        "dtSpinup": float(tcfg["spinup_step"]),
+        "spinupCfl": float(tcfg["spinup_cfl"]),
+        "nSpinupMax": int(tcfg["spinup_max_steps"]),
         # steady mode records the spun-up state itself; only a recorded run settles first
-        "nSettleMax": 0 if mode == "steady" else int(_get(tcfg, "settle_max_steps", 2000)),
+        "nSettleMax": 0 if mode == "steady" else int(tcfg["settle_max_steps"]),
         "dtSettle": step,          # a steady feed settles at the recorded step and must settle
         "settleRequired": 1,       # (transient_parameters changes these for a periodic feed)
         "settleHoldSteps": 1,      # consecutive steps that must meet the criteria
         # transient periods (periodic feed, mode periodic): set by transient_parameters from the feed
         "nTransientMax": 0,
         "stepsPerPeriod": 1,
-        "periodicTol": float(_get(tcfg, "periodic_tolerance", 5.0e-3)),
-        "recordMassTol": float(_get(tcfg, "record_mass_tolerance", 0.01)),
-        "spinupTol": float(_get(tcfg, "spinup_tolerance", 1.0e-3)),
+        "periodicTol": float(tcfg["periodic_tolerance"]),
+        "recordMassTol": float(tcfg["record_mass_tolerance"]),
+        "spinupTol": float(tcfg["spinup_tolerance"]),
         "nlTol": float(solver["tolerance"]),
-        "spinupNlTol": float(_get(solver, "spinup_tolerance", 1.0e-4)),
+        "spinupNlTol": float(solver["spinup_tolerance"]),
         "nlMaxIter": int(solver["max_iterations"]),
-        "aaDepth": int(_get(solver, "anderson_depth", 5)),
-        "aaDamping": float(_get(solver, "anderson_damping", 1.0)),
-        "rateReg": float(_get(solver, "rate_regularization", 1.0e-3)),
-        "slipRegRel": float(_get(solver, "slip_regularization", 1.0e-3)),
-        "penaltyFactor": float(_get(solver, "contact_penalty", 1.0e3)),
+        "aaDepth": int(solver["anderson_depth"]),
+        "aaDamping": float(solver["anderson_damping"]),
+        "rateReg": float(solver["rate_regularization"]),
+        "slipRegRel": float(solver["slip_regularization"]),
+        "penaltyFactor": float(solver["contact_penalty"]),
         "outletPrescribed": int(outlet == "roll_speed"),
         "rhoInitialGap": 0.0,   # run_fem sets the mass-balance gap density when fem.time.prefill_nip
-        "vtkEvery": int(_get(out, "vtk_every", 10)),
+        "vtkEvery": int(out["vtk_every"]),
         "nlVerbose": 0,
         "inletFile": str(Path(inlet_file).resolve()),
     }
@@ -165,7 +166,7 @@ def transient_parameters(cfg: Mapping, vz: np.ndarray, period: float) -> dict:
     period is not the screw period: the periods are compared at equal phases.
     """
     tcfg = cfg["fem"]["time"]
-    if _get(tcfg, "mode", "periodic") != "periodic" or steady_feed(vz):
+    if tcfg["mode"] != "periodic" or steady_feed(vz):
         return {"nTransientMax": 0, "stepsPerPeriod": 1}
     t_s = screw_period(cfg)
     step = float(tcfg["step"])
@@ -176,12 +177,12 @@ def transient_parameters(cfg: Mapping, vz: np.ndarray, period: float) -> dict:
     if abs(float(period) - t_s) > 1e-9 * t_s:
         raise ValueError(f"the inlet file's period {period:g} s is not the screw period T_S = {t_s:g} s "
                          f"(operation.screw_rpm): regenerate the inlet file for this config")
-    settle_step = float(_get(tcfg, "transient_settle_step", 0.0))
-    return {"nTransientMax": int(_get(tcfg, "max_transient_periods", 30)), "stepsPerPeriod": n,
+    settle_step = float(tcfg["transient_settle_step"])
+    return {"nTransientMax": int(tcfg["max_transient_periods"]), "stepsPerPeriod": n,
             # optional long-step pass under the period-mean feed first (freefem/settle_mean_feed.idp)
-            "nSettleMax": int(_get(tcfg, "transient_settle_max_steps", 200)) if settle_step > 0 else 0,
+            "nSettleMax": int(tcfg["transient_settle_max_steps"]) if settle_step > 0 else 0,
             "dtSettle": settle_step if settle_step > 0 else step, "settleRequired": 0,
-            "settleHoldSteps": max(1, math.ceil(float(_get(tcfg, "transient_settle_hold_periods", 2.0)) * t_s
+            "settleHoldSteps": max(1, math.ceil(float(tcfg["transient_settle_hold_periods"]) * t_s
                                                 / (settle_step if settle_step > 0 else step) - 1e-9))}
 
 
@@ -417,7 +418,7 @@ def check_recorded_run(cfg: Mapping, summary: Mapping, params: Mapping, vz: np.n
     spun-up state itself, so its imbalance is the spin-up's.
     """
     steady = steady_feed(vz)
-    record_tol = float(_get(cfg["fem"]["time"], "record_mass_tolerance", 0.01))
+    record_tol = float(cfg["fem"]["time"]["record_mass_tolerance"])
     periods = summary.get("period_mass_relative_difference") or []
     if steady:
         imbalance, what = summary["max_step_mass_relative_difference"], "largest per-step"
@@ -495,7 +496,7 @@ def run_fem2d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
               f"(fem.inlet_relative_density = {balance['inlet_relative_density']}, 1); only the period mean "
               f"{balance['gap_density_required']:.3g} must lie inside (docs/method.md §6). The recorded run stops "
               f"if the density leaves (0, 1).", file=sys.stderr)
-    if _get(cfg["fem"]["time"], "prefill_nip", True):
+    if cfg["fem"]["time"]["prefill_nip"]:
         params["rhoInitialGap"] = float(balance["gap_density_required"])
     run_dir = out_dir / "run"
     if run_dir.exists():

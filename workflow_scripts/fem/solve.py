@@ -15,8 +15,8 @@ import json
 from pathlib import Path
 from typing import Mapping
 
-from workflow_scripts.common.config import load_config
 from workflow_scripts.common.entry import run_stage
+from workflow_scripts.common.validation import load_validated_or_exit
 from workflow_scripts.fem.plane_strain import FemError, run_fem2d
 from workflow_scripts.fem.three_d import run_fem3d
 
@@ -44,9 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--log", help="FreeFEM log file")
     ap.add_argument("--echo", action="store_true", help="stream FreeFEM's output")
     args = ap.parse_args(argv)
-    from workflow_scripts.common.validation import validate_config
-
-    cfg = validate_config(load_config(*args.scene))
+    cfg = load_validated_or_exit(*args.scene)
     summary = run_fem(cfg, args.inlet, args.out, log=args.log, echo=args.echo)
     print(json.dumps({k: v for k, v in summary.items() if not isinstance(v, (list, dict))}, indent=2))
     return 0

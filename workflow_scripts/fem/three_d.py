@@ -45,7 +45,6 @@ from workflow_scripts.feed.inlet_field import (
 from workflow_scripts.fem.balance import check_feed, physical_time_step
 from workflow_scripts.fem.plane_strain import (
     FemError,
-    _get,
     _read_info,
     check_recorded_run,
     end_of_gross_slip,
@@ -91,21 +90,21 @@ def fem3d_parameters(cfg: Mapping, inlet_file: str | Path) -> dict:
     # (top/bottom y = ±w/2 and the tapered side walls, z1..z2) take fem.friction_chamber (default 0,
     # config/config.yaml has the measurements behind it)
     p["muWall"] = float(cfg["fem"]["friction_cheek"])
-    p["muChamber"] = float(_get(cfg["fem"], "friction_chamber", 0.0))
+    p["muChamber"] = float(cfg["fem"]["friction_chamber"])
     # 3-D solver cost knobs (config/config.yaml has the measurements): the frozen-matrix Picard map,
     # the first spin-up step and the looser Picard tolerance far from the steady state
     solver, tcfg = cfg["fem"]["solver"], cfg["fem"]["time"]
-    p["frozenContraction"] = float(_get(solver, "frozen_matrix_contraction", 0.9))
-    p["spinupFarNlTol"] = float(_get(solver, "spinup_far_tolerance", 1.0e-3))
-    p["spinupFarImbalance"] = float(_get(tcfg, "spinup_far_imbalance", 0.01))
-    p["spinupFirstStep"] = float(_get(tcfg, "spinup_first_step", 0.25))
-    p["spinupVtkEvery"] = int(_get(cfg["fem"].get("output", {}), "spinup_vtk_every", 0))
+    p["frozenContraction"] = float(solver["frozen_matrix_contraction"])
+    p["spinupFarNlTol"] = float(solver["spinup_far_tolerance"])
+    p["spinupFarImbalance"] = float(tcfg["spinup_far_imbalance"])
+    p["spinupFirstStep"] = float(tcfg["spinup_first_step"])
+    p["spinupVtkEvery"] = int(cfg["fem"]["output"]["spinup_vtk_every"])
     return p
 
 
 def velocity_element(cfg: Mapping) -> str:
     """Velocity finite element of the 3-D solver (fem.mesh.velocity_element_3d, default P2)."""
-    el = str(_get(cfg["fem"]["mesh"], "velocity_element_3d", "P2"))
+    el = str(cfg["fem"]["mesh"]["velocity_element_3d"])
     if el not in VELOCITY_ELEMENTS:
         raise ValueError(f"fem.mesh.velocity_element_3d = {el!r}: must be one of {', '.join(VELOCITY_ELEMENTS)}")
     return el
@@ -241,7 +240,7 @@ def run_fem3d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
     params.update(transient_parameters(cfg, vz, period))
     params.update(material_parameters(cfg))
     element = velocity_element(cfg)
-    if _get(cfg["fem"]["time"], "prefill_nip", True):
+    if cfg["fem"]["time"]["prefill_nip"]:
         params["rhoInitialGap"] = float(balance["gap_density_required"])
     run_dir = out_dir / "run"
     if run_dir.exists():
@@ -252,7 +251,7 @@ def run_fem3d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
     t0 = time.perf_counter()
     run_freefem(SCRIPT_3D, run_dir, log=log, echo=echo)
     wall = time.perf_counter() - t0
-    threshold = float(_get(_get(cfg["fem"], "output", {}), "slip_threshold", 0.95))
+    threshold = float(cfg["fem"]["output"]["slip_threshold"])
     summary = convert_outputs(run_dir, out_dir, params, balance, wall, element, threshold)
     vtk_out = out_dir / "vtk"
     if vtk_out.exists():

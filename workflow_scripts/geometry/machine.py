@@ -680,13 +680,13 @@ def summary_lines(info: Mapping) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from workflow_scripts.common.config import load_config
+    from workflow_scripts.common.validation import load_validated_or_exit
 
     ap = argparse.ArgumentParser(description="Generate the machine geometry (STL + geometry.json).")
     ap.add_argument("--scene", default=None, help="scene name or overlay YAML (default: base config)")
     ap.add_argument("--out", required=True, help="output directory, e.g. results/<scene>/geometry")
     args = ap.parse_args(argv)
-    cfg = load_config(args.scene) if args.scene else load_config()
+    cfg = load_validated_or_exit(*([args.scene] if args.scene else []))
     info = write_geometry(cfg, args.out)
     print("\n".join(summary_lines(info)))
     return 0

@@ -226,7 +226,7 @@ def crosscheck(cfg: Mapping, fem_summary: Mapping, fem_profile: pd.DataFrame, jo
     # Johanson at the FEM's gap density
     press = press_and_powder(cfg)
     rho_floor = max(float(cfg["fem"]["inlet_relative_density"]), float(material_meta.get("rho_usable_min", 0.0)))
-    window = str(cfg["johanson"].get("compressibility_window", "nip"))
+    window = str(cfg["johanson"]["compressibility_window"])
     at = solve_operating_point(stress_of_density, rho_fem, rho_floor, press, window,
                                float(material_meta.get("rho_usable_max", 1.0)))
     theta = np.union1d(np.linspace(0.0, at["theta_s"], 301), [at["alpha"]])

@@ -33,9 +33,6 @@ from workflow_scripts.common.freefem import FREEFEM_DIR, run_freefem, write_para
 from workflow_scripts.materials import dpc
 
 DIE_SCRIPT = FREEFEM_DIR / "materials" / "die_compaction.edp"
-DIE_DEFAULTS = {"rho_start": 0.30, "rho_end": 0.80, "steps": 100, "nx": 2, "ny": 2, "side": 0.01,
-                "newton_tolerance": 1.0e-9, "max_iterations": 30, "axial_tolerance": 0.01,
-                "ratio_tolerance": 0.02}
 
 
 def material_path(cfg: Mapping) -> Path:
@@ -44,7 +41,8 @@ def material_path(cfg: Mapping) -> Path:
 
 
 def die_settings(cfg: Mapping) -> dict:
-    return dict(DIE_DEFAULTS, **cfg.get("materials", {}).get("die_check", {}))
+    """materials.die_check of a validated config (the schema fills every default)."""
+    return dict(cfg["materials"]["die_check"])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -245,7 +243,7 @@ def report(cfg: Mapping, out: Path, freefem_csv: Path | None) -> dict:
     curve["radial_rigid_plastic"] = rigid["radial_stress"].to_numpy()
     write_csv_atomic(curve, out / "die_curve.csv", float_format=None)
     path = dpc.integrate_closed_die(mat, float(die["rho_start"]), float(die["rho_end"]), 300)
-    densities = cfg.get("materials", {}).get("plot_densities", [0.3, 0.4, 0.5, 0.6, 0.7, 0.8])
+    densities = cfg["materials"]["plot_densities"]
     plot_yield_surfaces(mat, densities, path, out / "yield_surface.png")
     plot_material_functions(mat, out / "material_functions.png")
     verdict = {"material": str(material_path(cfg)), "material_name": mat.name, "die_check": die}

@@ -10,8 +10,8 @@ Standalone::
 import argparse
 from pathlib import Path
 
-from workflow_scripts.common.config import load_config
 from workflow_scripts.common.entry import run_stage
+from workflow_scripts.common.validation import load_validated_or_exit
 from workflow_scripts.materials import dpc
 from workflow_scripts.materials.die import die_settings, material_path, run_die_freefem
 
@@ -22,7 +22,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", required=True, help="output folder (results/<scene>/materials)")
     ap.add_argument("--log", default=None)
     args = ap.parse_args(argv)
-    cfg = load_config(*([args.scene] if args.scene else []))
+    cfg = load_validated_or_exit(*([args.scene] if args.scene else []))
     mat = dpc.load_material(material_path(cfg))
     run_die_freefem(mat, die_settings(cfg), Path(args.out) / "die_freefem.csv", log=args.log)
     return 0

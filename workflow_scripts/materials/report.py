@@ -14,8 +14,8 @@ import json
 import warnings
 from pathlib import Path
 
-from workflow_scripts.common.config import load_config
 from workflow_scripts.common.entry import run_stage
+from workflow_scripts.common.validation import load_validated_or_exit
 from workflow_scripts.materials.die import report
 
 
@@ -25,7 +25,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", required=True, help="output folder (results/<scene>/materials)")
     ap.add_argument("--freefem-csv", default=None, help="the FreeFEM die table to compare with")
     args = ap.parse_args(argv)
-    cfg = load_config(*([args.scene] if args.scene else []))
+    cfg = load_validated_or_exit(*([args.scene] if args.scene else []))
     verdict = report(cfg, Path(args.out), Path(args.freefem_csv) if args.freefem_csv else None)
     print(json.dumps({k: v for k, v in verdict.items() if k != "die_check"}, indent=2))
     return 0
