@@ -1,11 +1,13 @@
 # rollsim base configuration: Komarek B050H roll press fed by a single screw, MCC Avicel PH101.
 #
 # SI units everywhere (m, kg, s, Pa, rad); comments give the value in the paper's units and its
-# source. "Mazor" = Mazor et al., Powder Technology 337 (2018); "DESIGN" = shared/DESIGN.md.
+# source. "Mazor" = Mazor et al., Powder Technology 337 (2018); "§N" = docs/method.md §N.
+# Every key, its unit and its meaning: config/README.md; the reasons behind DECISION notes:
+# docs/decisions.md.
 # A scene (config/scenes/<name>.yaml) is an overlay merged on top of this file by
 #   snakemake --configfile config/scenes/<name>.yaml --cores N
 # Every key is checked against config/schema.yaml and the cross-field rules in
-# workflow_scripts/validation.py before any job starts.
+# workflow_scripts/common/validation.py before any job starts.
 
 scene: default            # results go to results/<scene>/
 case: null                # set per case by a sweep (results/<scene>/<case>/); null outside sweeps
@@ -14,12 +16,12 @@ sweep:
 seed: 15485863            # master seed (prime > 10000, a LIGGGHTS requirement); derived seeds are recorded
 
 # ----------------------------------------------------------------------------------------------
-# Which stages run (DESIGN §8). feed.source decides whether the DEM chain (stages 1-4) runs;
+# Which stages run (docs/method.md §8). feed.source decides whether the DEM chain (stages 1-4) runs;
 # compaction.model decides whether the FEM runs or the analytical rolling theory answers instead.
 feed:
   source: dem             # dem | uniform | analytic | file
   uniform_velocity: 0.01  # m/s, axial inlet velocity for source=uniform (Mazor Fig. 8: 0.5-1.5 cm/s)
-  analytic:               # screw-like rotating profile for source=analytic (DESIGN §8)
+  analytic:               # screw-like rotating profile for source=analytic (docs/method.md §8)
     mean_velocity: 0.01   # m/s, mean axial velocity over the inlet
     amplitude: 0.5        # -, relative amplitude of the rotating lobe (0 = uniform)
   file: null              # path to an inlet-velocity file in the regrid format, for source=file
@@ -28,7 +30,7 @@ compaction:
   model: fem              # fem | johanson  (johanson = analytical scene, no FEM)
 
 # ----------------------------------------------------------------------------------------------
-# Geometry (DESIGN §1; Mazor Table 1 and Table 3). Frame: screw axis = z (flow towards +z),
+# Geometry (docs/method.md §1; Mazor Table 1 and Table 3). Frame: screw axis = z (flow towards +z),
 # roll axes parallel to x, rolls stacked in y, gap centred on y = 0, gravity along -y.
 geometry:
   screw:
@@ -49,8 +51,8 @@ geometry:
     half_width: 0.017       # m, half width (x) of the opening (< casing radius)
     height: 0.06            # m, hopper wall height above the barrel axis
   chamber:
-    # Square section of side w = 6 cm from z1 to the rolls (Mazor §3.1). DECISION (DESIGN is
-    # silent on how 6 cm meets the 3.8 cm roll width): the side walls (x) taper linearly from
+    # Square section of side w = 6 cm from z1 to the rolls (Mazor §3.1). DECISION (the paper does
+    # not say how 6 cm meets the 3.8 cm roll width): the side walls (x) taper linearly from
     # +-w/2 at z1 to the cheek plates +-w_R/2 at z2; the top/bottom walls stay at y = +-w/2 to z2.
     side: 0.06              # m, w
   rolls:
@@ -67,7 +69,7 @@ geometry:
     z4: 0.21                # narrowest gap
   mesh:
     segments_per_turn: 36   # facets per 2*pi around the screw axis (shaft, casing, end-plate hole); a fidelity knob
-    flight_segments_per_turn: 36  # facets per turn of the helical flight (DESIGN §10: 20 saved DEM time); a fidelity knob
+    flight_segments_per_turn: 36  # facets per turn of the helical flight (docs/method.md §10: 20 saves DEM time); a fidelity knob
     roll_segments_per_turn: 72    # facets per 2*pi around each roll (vertex at the nip, so the faceted gap is exact); a fidelity knob
     axial_segment: 0.005    # m, facet length along straight walls
     z2_tolerance: 0.002     # m, allowed |z2(generated) - stations.z2|
@@ -79,7 +81,7 @@ operation:
   roll_rpm: 6               # rpm (omega = 0.628 rad/s; Mazor uses 0.63 rad/s)
 
 # ----------------------------------------------------------------------------------------------
-# DEM feeder (DESIGN §2; Mazor Table 2). Knobs that soften or coarsen are named and default to 1.
+# DEM feeder (docs/method.md §2; Mazor Table 2). Knobs that soften or coarsen are named and default to 1.
 dem:
   gap: 0.0036               # m, DEM gap 0.36 cm (Table 2), wider than the FEM's so rigid particles flow
   particle:
@@ -97,8 +99,8 @@ dem:
   rolling_friction: {particle_particle: 0.25, particle_wall: 0.10} # - (Table 2)
   rolling_model: epsd2      # cdt | epsd | epsd2 (LIGGGHTS rolling_friction model)
   # s. Table 2 gives 5.0e-6 s, but that is 2.9 x the Rayleigh time step of Table 2's own particles
-  # (dt_R = 1.75e-6 s for r_min = 0.81 mm, E = 1e10 Pa), and DESIGN §2 refuses dt above the
-  # Rayleigh limit. DECISION: 2.5e-7 s (<= 0.2 dt_R, an integer divisor of the 0.01 s output).
+  # (dt_R = 1.75e-6 s for r_min = 0.81 mm, E = 1e10 Pa), and the config check refuses dt above the
+  # Rayleigh limit (docs/method.md §2). DECISION: 2.5e-7 s (<= 0.2 dt_R, an integer divisor of the 0.01 s output).
   timestep: 2.5e-7
   output_interval: 0.01     # s, Delta t (Table 2)
   # Hopper feed. Mazor §2.3.2 inserts 7500 particles/s into a box in the hopper to keep it full.
@@ -110,13 +112,13 @@ dem:
     interval: 0.05          # s, top-up period
   profile_every: 5          # output intervals between `profile/` snapshots (z0-D-r_max .. z2+D+r_max; Mazor Figs. 9-10)
   restart_every: 50         # output intervals between restart files (a killed run resumes from the latest)
-  # -, LIGGGHTS neighbour skin / r_max. DECISION: 0.4 (was 1.0): the ci DEM to 0.5 s took 22.0 s CPU
+  # -, LIGGGHTS neighbour skin / r_max. DECISION: 0.4, not 1.0: the ci DEM to 0.5 s takes 22.0 s CPU
   # against 27.6 s (-20 %), same counts; only neighbour bookkeeping changes, not the contact model.
   neighbor_skin_ratio: 0.4
-  mpi_processes: 1          # LIGGGHTS processes (mpirun -np); the rule's threads. DESIGN §10: np 2 was slower for small runs
+  mpi_processes: 1          # LIGGGHTS processes (mpirun -np); the rule's threads. docs/method.md §10: np 2 is slower for small runs
   knobs:
-    stiffness_scale: 1.0    # -, E_particle and E_wall multiplied by this (softening; DESIGN §2)
-    size_scale: 1.0         # -, particle radius multiplied by this (coarsening; DESIGN §2)
+    stiffness_scale: 1.0    # -, E_particle and E_wall multiplied by this (softening; docs/method.md §2)
+    size_scale: 1.0         # -, particle radius multiplied by this (coarsening; docs/method.md §2)
     prefill: false          # fill screw channel and chamber from a lattice instead of literal loading
     # -, the screw-channel pre-fill is packed as if the particles had this fraction of their radius
     # (< 1: denser than a non-overlapping lattice allows, overlaps up to (1 - scale)(r_i + r_j), removed
@@ -140,21 +142,21 @@ dem:
     rayleigh_fraction: 0.2     # -, dt must be below this fraction of the Rayleigh time step
 
 # ----------------------------------------------------------------------------------------------
-# Steady state (DESIGN §3; Mazor Eq. 9).
+# Steady state (docs/method.md §3; Mazor Eq. 9).
 steady_state:
-  # DECISION (DESIGN §3 says "smooth over one screw period"): a centred sliding mean, so the
-  # detected time estimates when the signal enters the band without lag (steady_state.py).
+  # DECISION (the raw V(z;t) is smoothed over one screw period): a centred sliding mean, so the
+  # detected time estimates when the signal enters the band without lag (workflow_scripts/bridge/throughput.py).
   tolerance: 0.10           # -, S(z;t) below this on every station counts as steady
   smoothing_turns: 1        # screw periods of the centred sliding mean applied to V(z;t) before testing S
   reference_window_turns: 3 # late window (screw periods) that defines V_steady(z)
-  hold_turns: 1             # screw periods S must stay below tolerance on every station (DESIGN §3: one)
-  # t* = 0 (recording start) at t = t_ref + k T_S: absolute = whole multiples of T_S (DESIGN §3);
+  hold_turns: 1             # screw periods S must stay below tolerance on every station (docs/method.md §3: one)
+  # t* = 0 (recording start) at t = t_ref + k T_S: absolute = whole multiples of T_S (docs/method.md §3);
   # dem_recording = t_ref is the DEM's recording start (run.json), for short scenes whose recording
   # does not start on a multiple of T_S. Either way t* = 0 is one fixed screw angle (recorded).
   phase_origin: absolute    # absolute | dem_recording
 
 # ----------------------------------------------------------------------------------------------
-# Coarse graining on the inlet plane z1 (DESIGN §4; Mazor §3.1, Eqs. 6-8, 10-12).
+# Coarse graining on the inlet plane z1 (docs/method.md §4; Mazor §3.1, Eqs. 6-8, 10-12).
 coarse_graining:
   nx: 39                    # nodes along x (Mazor)
   ny: 25                    # nodes along y (Mazor)
@@ -166,11 +168,11 @@ coarse_graining:
   profile_bin_over_width: 1.0  # -, Fig. 9 bin width / D
 
 # ----------------------------------------------------------------------------------------------
-# Regrid onto the FEM inlet nodes (DESIGN §5; Mazor Eqs. 13-14).
+# Regrid onto the FEM inlet nodes (docs/method.md §5; Mazor Eqs. 13-14).
 regrid:
   # The FEM inlet is the whole chamber section (side w = 6 cm), the CG nodes span only the square of
   # side l - 2 dx (Eq. 10 keeps them a distance D off the walls), so a band of FEM inlet nodes lies
-  # outside the CG data. DECISION (DESIGN §5 asks for a stated policy; workflow_scripts/keys.py):
+  # outside the CG data. DECISION (a stated policy, docs/method.md §5; workflow_scripts/bridge/keys.py):
   #   nearest_valid: masked CG nodes take the nearest defined CG node's value, FEM nodes outside the
   #                  CG node rectangle take the interpolant at the nearest point of the rectangle;
   #   zero:          masked CG nodes and FEM nodes outside the rectangle get 0 m/s.
@@ -179,11 +181,11 @@ regrid:
   outside_policy: nearest_valid  # nearest_valid | zero
   # CG nodes whose solid fraction is below this are masked too (then follow outside_policy). 0 = the
   # paper's rule (only nodes with no particle within D are undefined). Why and when to raise it:
-  # workflow_scripts/bridge_regrid.source_mask.
+  # workflow_scripts/bridge/regrid.py (source_mask) and docs/decisions.md.
   min_solid_fraction: 0.0
 
 # ----------------------------------------------------------------------------------------------
-# FEM compaction (DESIGN §6).
+# FEM compaction (docs/method.md §6).
 fem:
   dimension: 3              # 3 = full 3-D, 2 = plane strain in the (y, z) section
   material: config/materials/mcc_ph101.yaml
@@ -193,24 +195,24 @@ fem:
   # Chamber walls (top/bottom y = +-w/2 and, in 3-D, the tapered side walls, z1..z2; in plane strain
   # the walls y = +-w/2). DECISION: frictionless, as in Mazor §2.4, which gives Coulomb friction on the
   # rolls and the cheek plates only. Measured on the 3-D tapered chamber (5 x 7 x 10, uniform feed):
-  # 0 converges in 74 spin-up steps; 0.4 (the cheek value, this key's former default) ends as a
+  # 0 converges in 74 spin-up steps; 0.4 (the cheek plates' value) ends as a
   # jammed near-wall plug at rho 0.996 and 237 MPa (peak roll pressure 65 MPa against 25); in plane
   # strain 0 and 0.4 give the same gap density to 0.05 %.
   friction_chamber: 0.0     # - Coulomb
-  # Cap flow rule (freefem/barotropic_cap.idp): associated | corner. Absent: associated in 3-D,
-  # corner in plane strain. Measured (2026-12-13, uniform feed rho_gap 0.57): the 3-D tapered chamber
+  # Cap flow rule (freefem/common/barotropic_cap.idp): associated | corner. Absent: associated in 3-D,
+  # corner in plane strain. Measured (uniform feed, rho_gap 0.57): the 3-D tapered chamber
   # jams with corner and converges with associated (74 spin-up steps); in plane strain corner
   # converges under refinement (9x12/13x18/19x27: gap pressure 19.76/19.01/18.57 MPa, order 1.3),
   # associated does not (21.0/18.0/14.2 MPa: the section mean at the free outlet keeps falling; the
   # roll force converges, 147/134/132 kN/m, and the gap density stays within 1.6 % of the balance).
   # cap_flow_rule: associated
-  outlet: traction_free     # traction_free | roll_speed: outlet at the narrowest gap (2-D; see freefem/plane_strain/forms.idp)
+  outlet: traction_free     # traction_free | roll_speed: outlet at the narrowest gap (2-D; see freefem/fem/plane_strain/forms.idp)
   mesh:
     inlet_nx: 20            # FEM inlet nodes across x (Mazor: 61 x 20 inlet nodes)
     inlet_ny: 61            # FEM inlet nodes across y (2-D: odd keeps the mesh mirror-symmetric about y = 0)
     n_axial: 40             # element layers from z1 to the gap (2-D: segments along each roll arc, z2..z4)
     roll_grading: 8.0       # -, 2-D: roll-arc segment length at the entry / at the gap (geometric in angle)
-    # 3-D (issue #6) velocity element P1 | P1b | P2. DECISION P2: on the uniform feed (5 x 7 inlet nodes,
+    # 3-D velocity element P1 | P1b | P2. DECISION P2: on the uniform feed (5 x 7 inlet nodes,
     # 10 layers) P1 and P1b (same numbers to 6 digits: the bubble does not relieve the volumetric
     # term) let the gap density overshoot to ~0.9 until a gap cell reached rho = 1; P2 passed the
     # overshoot as the plane-strain P2 solver does. Cost on the shared 2-core VM, 5 x 7 x 10 layers:
@@ -222,8 +224,8 @@ fem:
     screw_periods: 3        # screw periods simulated before recording stops
     spinup_step: 2.0        # s, largest (local) pseudo-time step of the spin-up to the mean-feed steady state (0.5: 97 steps, 2: 57 at CI size)
     # -, spin-up local pseudo-time step per cell = this x h / max(|u|, plug speed), capped by spinup_step.
-    # DECISION (issue #9): 0.5, not 1. The density enters the mean stress explicitly (pCap(rho^n); only
-    # dt K_t (div u - div u^n) is implicit, freefem/plane_strain/forms.idp), and at high density (stiff
+    # DECISION: 0.5, not 1. The density enters the mean stress explicitly (pCap(rho^n); only
+    # dt K_t (div u - div u^n) is implicit, freefem/fem/plane_strain/forms.idp), and at high density (stiff
     # K_t) that lag sustains an oscillation at CFL 1. Measured (uniform feed 2.65 mm/s, rho_gap 0.76,
     # 11 x 16 mesh): CFL 1 never met the density-rate criterion in 200 steps (a +-1 % oscillation of the
     # centre-line density just upstream of the gap, period ~6 steps); CFL 0.5 converged in 90 steps
@@ -235,10 +237,10 @@ fem:
     # periodic_tolerance below), then fem.time.screw_periods recorded (a one-phase feed settles first).
     mode: periodic
     spinup_max_steps: 200   # spin-up steps before the run is declared not steady
-    # mode periodic, one-phase feed (issue #9; both dimensions, freefem/settle_mean_feed.idp): after
+    # mode periodic, one-phase feed (both dimensions, freefem/common/settle_mean_feed.idp): after
     # the local pseudo-time spin-up, steps of fem.time.step with the period-mean feed until the
-    # spin-up criteria hold with the recorded scheme; the local spin-up alone left the dilated feed
-    # zone 3 % too full and the recorded run drifted. 0 skips it. A feed with more than one distinct
+    # spin-up criteria hold with the recorded scheme; the local spin-up alone leaves the dilated feed
+    # zone ~3 % too full, and a recorded run started there first expels that mass. 0 skips it. A feed with more than one distinct
     # phase skips it and runs transient periods instead, after the optional pass below.
     settle_max_steps: 2000
     # mode periodic, feed with more than one distinct phase: a settling pass of this physical-time
@@ -248,7 +250,7 @@ fem:
     transient_settle_step: 0.0
     transient_settle_hold_periods: 2.0
     transient_settle_max_steps: 200
-    # mode periodic, feed with more than one distinct phase (issue #6 "time loop"; both dimensions):
+    # mode periodic, feed with more than one distinct phase (both dimensions, freefem/common/transient_periods.idp):
     # after the spin-up, whole screw periods with the periodic inlet ("transient" in steps.csv) until
     # the gap density and the gap pressure repeat, max_k |f_c(t_k) - f_c-1(t_k)| / mean |f_c| <
     # periodic_tolerance at the period's steps t_k, and the period's mass in = mass out within
@@ -260,8 +262,8 @@ fem:
     # ci DEM feed, dt 0.0125 s: 4 periods, then a floor of 2e-3 (density) / 4e-3 (pressure) set by one
     # phase per period whose Picard iteration stalls at residual 2-7e-4 (fem.solver.tolerance 1e-4).
     # The same feed at dt 0.025 s was not periodic in 30 periods (changes 4 % / 40 %, a fifth of the
-    # steps above the Picard tolerance): a DEM feed needs the finer step. (0.025 s is now refused for
-    # that feed: it samples the 125 phases with a mean inflow 1.14 % off, mass_balance.sampled_period_mean.)
+    # steps above the Picard tolerance): a DEM feed needs the finer step. (0.025 s is refused for
+    # that feed: it samples the 125 phases with a mean inflow 1.14 % off, workflow_scripts/fem/balance.py.)
     max_transient_periods: 30
     periodic_tolerance: 5.0e-3  # -, cycle-to-cycle change of the gap density and pressure series
     spinup_tolerance: 1.0e-3  # -, spin-up ends when |mass_in - mass_out| / mass_in and max|drho/dt| g / (omega R) are below this
@@ -287,7 +289,7 @@ fem:
     # u + A0^-1 (b(u) - A(u) u), while each map reduces the residual by at least this factor, else it
     # refactorises (0: every map assembles and factorises, the 2-D scheme). The residual is a linear
     # form (~0.07 s on the 5 x 7 mesh) against ~0.2 s for assembling and factorising A. Measured (ci DEM
-    # feed, 5 x 7 x 10 mesh, loaded 2-core VM): 0.5 -> 269 factorised + 163 frozen maps, 91 s; 0.9 ->
+    # feed, 5 x 7 x 10 mesh, 2-core VM): 0.5 -> 269 factorised + 163 frozen maps, 91 s; 0.9 ->
     # 132 + 326, 78 s; 0 -> 412 factorised, 112 s; the same steady state (gap density to 1.5e-4).
     frozen_matrix_contraction: 0.9
     anderson_depth: 5       # Anderson-mixing history of the Picard iteration (2-D)
@@ -301,15 +303,15 @@ fem:
     contact_penalty: 1000.0 # -, roll and wall no-penetration penalty in units of (2 eta + dt K_t) / h
   output:
     vtk_every: 10           # recorded steps between .vtu snapshots (0 = last only is not written)
-    spinup_vtk_every: 0     # 3-D: spin-up steps between vtk/spinup_NNNN.vtu snapshots (0 = none; where a spin-up gains mass, issue #6)
+    spinup_vtk_every: 0     # 3-D: spin-up steps between vtk/spinup_NNNN.vtu snapshots (0 = none; shows where a spin-up gains mass)
     slip_threshold: 0.95    # -, tau / (mu p_n) below which the roll contact counts as sticking (nip angle)
 
 # ----------------------------------------------------------------------------------------------
 # Materials stage (rules/materials.smk): plots of the DPC material fem.material and the closed-die
-# verification of freefem/dpc.idp against workflow_scripts/dpc.py (DESIGN §9).
+# verification of freefem/common/dpc.idp against workflow_scripts/materials/dpc.py (docs/method.md §9).
 materials:
   plot_densities: [0.3, 0.4, 0.5, 0.6, 0.7, 0.8]   # -, relative densities of the p-q yield-surface plot
-  die_check:                # FreeFEM closed-die case (freefem/die_compaction.edp)
+  die_check:                # FreeFEM closed-die case (freefem/materials/die_compaction.edp)
     rho_start: 0.30         # -, stress-free start (Mazor's inlet density); >= the material's rho_min
     rho_end: 0.80           # -, final in-die relative density; <= the material's rho_max
     steps: 100              # logarithmic compaction increments (same increments in the Python twin)
@@ -318,11 +320,11 @@ materials:
     side: 0.01              # m, block width = initial height
     newton_tolerance: 1.0e-9  # -, equilibrium residual / internal-force norm
     max_iterations: 30      # Newton iterations per step before the case fails
-    axial_tolerance: 0.01   # -, max relative axial-stress difference FreeFEM vs Python (issue: 1 %)
-    ratio_tolerance: 0.02   # -, max relative difference of radial/axial stress ratio (issue: 2 %)
+    axial_tolerance: 0.01   # -, max relative axial-stress difference FreeFEM vs Python (acceptance: 1 %)
+    ratio_tolerance: 0.02   # -, max relative difference of radial/axial stress ratio (acceptance: 2 %)
 
 # ----------------------------------------------------------------------------------------------
-# Ribbon assembly (DESIGN §7; Mazor §5).
+# Ribbon assembly (docs/method.md §7; Mazor §5).
 ribbon:
   slice_interval: 0.05      # s (Mazor)
   edge_offset: 0.005        # m, time series 5 mm from each cheek plate (Mazor Fig. 18)
@@ -330,12 +332,12 @@ ribbon:
 # ----------------------------------------------------------------------------------------------
 # Johanson rolling theory (analytical scene and FEM cross-check).
 # The wall friction angle is phi_w = atan(fem.friction_roll) (the FEM's roll friction, 21.8 deg);
-# K and P_max(rho) come from the closed-die curve of fem.material (workflow_scripts/johanson_stage.py).
+# K and P_max(rho) come from the closed-die curve of fem.material (workflow_scripts/johanson/operating_point.py).
 johanson:
   # deg, delta_E (Jenike shear cell). For MCC the roll-compaction papers that apply Johanson's
   # model, Bindhumadhavan et al. 2005 (Chem. Eng. Sci. 60, 3891) and Reynolds et al. 2010 (Comput.
-  # Chem. Eng. 34, 1049), work with delta_E of roughly 40-45 deg (recalled; the papers could not be
-  # re-read in this project, so no exact figure is quoted). DECISION: 40 deg, a representative
+  # Chem. Eng. 34, 1049), work with delta_E of roughly 40-45 deg (recalled, not re-checked against
+  # the papers, so no exact figure is quoted). DECISION: 40 deg, a representative
   # value; change it here, the nip angle grows with it (results/<scene>/johanson/nip_angle.png).
   effective_friction_angle_deg: 40.0
   die_curve: rigid_plastic          # rigid_plastic | elastoplastic: which closed-die curve of fem.material

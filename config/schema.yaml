@@ -2,7 +2,7 @@ $schema: "https://json-schema.org/draft/2020-12/schema"
 description: >
   rollsim configuration (config/config.yaml merged with a scene overlay). SI units throughout.
   Checked by snakemake.utils.validate before any job; cross-field rules are in
-  workflow_scripts/validation.py. Unknown keys are refused (additionalProperties: false) so a typo
+  workflow_scripts/common/validation.py. Unknown keys are refused (additionalProperties: false) so a typo
   cannot silently fall back to a default.
 type: object
 additionalProperties: false
@@ -217,8 +217,8 @@ properties:
       tolerance: {type: number, exclusiveMinimum: 0, maximum: 1, description: "-, S(z;t) (Eq. 9) below this on every station counts as steady"}
       smoothing_turns: {type: number, minimum: 0, maximum: 20, description: "screw periods of the centred sliding mean applied to V(z;t) before S is tested (0 = raw)"}
       reference_window_turns: {type: number, exclusiveMinimum: 0, maximum: 100, description: "screw periods at the end of the run whose mean V defines V_steady(z)"}
-      hold_turns: {type: number, exclusiveMinimum: 0, maximum: 20, default: 1, description: "screw periods S must stay below tolerance on every station to count as steady (DESIGN: 1)"}
-      phase_origin: {enum: [absolute, dem_recording], default: absolute, description: "recording (t* = 0) starts at t_ref + k T_S; t_ref = 0 (absolute, DESIGN §3) or the DEM's recording start from run.json (dem_recording)"}
+      hold_turns: {type: number, exclusiveMinimum: 0, maximum: 20, default: 1, description: "screw periods S must stay below tolerance on every station to count as steady (docs/method.md §3: one)"}
+      phase_origin: {enum: [absolute, dem_recording], default: absolute, description: "recording (t* = 0) starts at t_ref + k T_S; t_ref = 0 (absolute, docs/method.md §3) or the DEM's recording start from run.json (dem_recording)"}
 
   coarse_graining:
     type: object
@@ -257,7 +257,7 @@ properties:
           inlet_ny: {type: integer, minimum: 2, maximum: 1000}
           n_axial: {type: integer, minimum: 2, maximum: 2000}
           roll_grading: {type: number, exclusiveMinimum: 1, maximum: 1000, default: 8.0, description: "-, 2-D: roll-arc segment length at the entry / at the gap"}
-          velocity_element_3d: {enum: [P1, P1b, P2], default: P2, description: "3-D velocity finite element (freefem/compaction3d): P2, P1b mini element, P1 (cheapest; overshoots to rho = 1 at the gap)"}
+          velocity_element_3d: {enum: [P1, P1b, P2], default: P2, description: "3-D velocity finite element (freefem/fem/three_d): P2, P1b mini element, P1 (cheapest; overshoots to rho = 1 at the gap)"}
       outlet: {enum: [traction_free, roll_speed], default: traction_free, description: "2-D outlet at the narrowest gap: traction-free or u_z = omega R"}
       time:
         type: object
@@ -320,7 +320,7 @@ properties:
         type: object
         additionalProperties: false
         default: {}
-        description: freefem/die_compaction.edp closed-die case compared with workflow_scripts.dpc
+        description: freefem/materials/die_compaction.edp closed-die case compared with workflow_scripts.materials.dpc
         properties:
           rho_start: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.30, description: "-, stress-free start density (>= material rho_min)"}
           rho_end: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.80, description: "-, final in-die density (<= material rho_max, > rho_start)"}
@@ -343,7 +343,7 @@ properties:
   johanson:
     type: object
     additionalProperties: false
-    description: Johanson (1965) rolling theory (analytical scene, FEM cross-check); workflow_scripts/johanson.py
+    description: Johanson (1965) rolling theory (analytical scene, FEM cross-check); workflow_scripts/johanson/theory.py
     properties:
       effective_friction_angle_deg: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 90,
                                      description: "deg, effective angle of internal friction delta_E (> atan(fem.friction_roll))"}

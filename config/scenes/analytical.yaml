@@ -1,4 +1,4 @@
-# Scene `analytical`: Johanson's rolling theory answers in seconds; no DEM, no FEM (DESIGN §8).
+# Scene `analytical`: Johanson's rolling theory answers in seconds; no DEM, no FEM (docs/method.md §8).
 # The feed is the uniform axial inlet velocity the FEM would get; its mass balance at the gap sets
 # the ribbon density, the DPC die-compaction curve of fem.material sets K and the peak pressure.
 scene: analytical

@@ -1,6 +1,6 @@
 # Scene `ci`: the whole chain with the real LIGGGHTS and FreeFEM in minutes, for CI.
 # Coarse, soft particles and a short screw; every deviation from the paper is a named knob.
-# FEM: plane strain (fem.dimension 2) until the 3-D solver lands (issue #6).
+# FEM: plane strain (fem.dimension 2); the same chain with the 3-D FEM is the ci-3d overlay.
 scene: ci
 feed:
   source: dem
@@ -8,18 +8,20 @@ compaction:
   model: fem
 fem:
   dimension: 2
-  # (owner: FEM stage) CI resolution: 11 inlet nodes (6 mm), 16 graded roll-arc segments, the mesh
-  # the FEM tests run (1.6k velocity DOFs). Measured (2026-12-13, loaded 2-core VM) on this scene's
-  # DEM feed: 88 spin-up steps, 12 s (the 21 x 24 mesh: 274 steps, 60 s); against 21 x 24 the gap
-  # density differs by 0.12 %, the gap pressure by 4.4 %, the roll force by 1 %
-  # (bench/bench_fem2d_refinement.py has the uniform-feed errors of each mesh).
+  # CI resolution: 11 inlet nodes (6 mm), 16 graded roll-arc segments, the mesh the FEM tests run
+  # (1.6k velocity DOFs). Measured on this scene's DEM feed (2-core VM): 88 spin-up steps, 12 s (the
+  # 21 x 24 mesh: 274 steps, 60 s); against 21 x 24 the gap density differs by 0.12 %, the gap
+  # pressure by 4.4 %, the roll force by 1 % (bench/bench_fem2d_refinement.py has the uniform-feed
+  # errors of each mesh).
   mesh: {inlet_ny: 11, n_axial: 16}
-  # steady: the period-mean DEM feed (the physical-time run leaves the spun-up state, issue #6)
+  # steady: the steady state under the period-mean DEM feed. In physical time this feed becomes
+  # periodic only at dt 0.0125 s, with one phase per period whose Picard iteration stalls near the
+  # solver tolerance (docs/decisions.md, "Time loop of a periodic feed").
   time: {mode: steady, screw_periods: 1, spinup_max_steps: 400}
   solver: {tolerance: 1.0e-4, max_iterations: 40}
   output: {vtk_every: 5}
 
-# ---- DEM (owner: DEM stage). Coarsened and softened so the whole DEM runs in about a minute of CPU.
+# ---- DEM. Coarsened and softened so the whole DEM runs in about a minute of CPU.
 # Short screw (3 pitches; the rear end moves, the tip stays at z1) and a small hopper.
 # r = 2.0 mm particles (size_scale 2.22) no longer fit the 2 mm flight-casing clearance, so the
 # barrel is widened to R_C = 2.23 cm (clearance 4.8 mm > d_max 4.4 mm, the paper's criterion), and
@@ -30,11 +32,11 @@ geometry:
   screw: {length: 0.06}
   casing: {radius: 0.0223}
   # DECISION (FEM regime): the coarse DEM delivers ~5x the paper's flow per roll width (more with
-  # faster rolls, which draw from the chamber). At the 9 mm DEM gap with 6 rpm rolls the FEM did not
-  # converge (Picard stalled, mass imbalance wandering +-5 %, issue #9); near the paper's regime
-  # (2-2.25 mm gap, rolls 27 rpm, operation.roll_rpm above) it does. Measured (2026-12-13): ci feed at
-  # 2 mm asks rho_gap 0.79 and a gap cell reached rho = 1 in the spin-up; at 2.25 mm the ci-screw-sweep
-  # feeds (40/48 rpm, 0.5 s transient) ask 0.52/0.62 and converge in 114/153 steps (mass 0.1 %).
+  # faster rolls, which draw from the chamber). At the 9 mm DEM gap with 6 rpm rolls the FEM does not
+  # converge (Picard stalls, mass imbalance wandering +-5 %); near the paper's regime (2-2.25 mm gap,
+  # rolls 27 rpm, operation.roll_rpm above) it does. Measured: the ci feed at 2 mm asks rho_gap 0.79
+  # and a gap cell reached rho = 1 in the spin-up; at 2.25 mm the ci-screw-sweep feeds (40/48 rpm,
+  # 0.5 s transient) ask 0.52/0.62 and converge in 114/153 steps (mass 0.1 %).
   rolls: {gap: 0.00225}
   hopper: {z_start: 0.004, length: 0.02, height: 0.04}
   mesh: {flight_segments_per_turn: 20}
@@ -49,13 +51,13 @@ dem:
   restart_every: 20
   guards: {max_overlap_ratio: 0.12}   # E = 8e6 Pa: max overlap/r_min typically 3 %, single-contact spikes to 8.5 %
 # Eq. 10 with D = 2.5 r_P = 5 mm and r_max = 2.2 mm needs l/2 < w/2 - D - r_max = 2.28 cm; the
-# record holds one screw turn. (Set by the DEM stage for the ci particles; CG owner to review.)
+# record holds one screw turn.
 coarse_graining: {side: 0.045, turns: 1}
-# ---- Steady state (owner: bridge stage). The ci DEM records one turn from t = 0.40 s and ends at
-# 1.65 s, too short for the base rules (3-turn reference window, whole multiples of T_S). ci tests
-# the plumbing, not the physics: a 1-turn reference window, half-turn centred smoothing, a quarter
-# turn hold, t* = 0 at the DEM's recording start, and a 50 % band. A trial ci-like run (DESIGN §10
-# sizes) had S up to 0.41 at 0.41 s (the chamber still filling: z0 delivers ~2x what z4 takes), so
-# ci is NOT steady by the paper's criterion; demo and paper keep tolerance 0.10.
+# ---- Steady state. The ci DEM records one turn from t = 0.40 s and ends at 1.65 s, too short for
+# the base rules (3-turn reference window, whole multiples of T_S). ci tests the plumbing, not the
+# physics: a 1-turn reference window, half-turn centred smoothing, a quarter turn hold, t* = 0 at the
+# DEM's recording start, and a 50 % band. A ci-like trial run had S up to 0.41 at 0.41 s (the
+# chamber still filling: z0 delivers ~2x what z4 takes), so ci is NOT steady by the paper's
+# criterion; demo and paper keep tolerance 0.10.
 steady_state: {tolerance: 0.5, smoothing_turns: 0.5, reference_window_turns: 1, hold_turns: 0.25,
                phase_origin: dem_recording}

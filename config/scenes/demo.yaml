@@ -1,5 +1,5 @@
-# Scene `demo`: the README default. DEM-fed 3-D FEM (freefem/compaction3d, issue #6), sized for
-# <= 15 min on 2 cores. Plane strain on the same chain: overlay config/scenes/demo-2d.yaml.
+# Scene `demo`: the default of `make demo`. DEM-fed 3-D FEM (freefem/fem/three_d), sized for about
+# 8 minutes end to end on 2 cores. Plane strain on the same chain: overlay config/scenes/demo-2d.yaml.
 scene: demo
 feed:
   source: dem
@@ -8,12 +8,12 @@ compaction:
 fem:
   dimension: 3
   # the coarsest 3-D mesh, as ci-3d: 5 x 7 inlet nodes, 2 wall layers + 8 graded roll-arc layers,
-  # 1200 tetrahedra, P2 velocity (6651 DOFs). Measured on this scene's DEM feed (2026-12-14, fresh
-  # clone, `make demo` beside a 3-D refinement run): 65 spin-up steps, FEM rule 73 s, 177 linear
+  # 1200 tetrahedra, P2 velocity (6651 DOFs). Measured on this scene's DEM feed (fresh clone,
+  # `make demo` on the 2-core VM): 65 spin-up steps, FEM rule 73 s, 177 linear
   # solves (0.046 s each) + 260 frozen maps; gap density 0.5529 against the balance's 0.5520, mass in
   # = out to 0.09 %; `make demo` 8 min 6 s in all (DEM 364 s). The 7 x 10 x 12 mesh (20.5k DOFs)
-  # settles too (136 steps, gap density 0.5389, 521 s beside two other runs), over the issue's 5 min
-  # FEM budget. The 5 x 7 inlet samples the CG field coarsely: its inflow is 2.7 % above the 7 x 10
+  # settles too (136 steps, gap density 0.5389, 521 s), over a 5 min FEM
+  # budget. The 5 x 7 inlet samples the CG field coarsely: its inflow is 2.7 % above the 7 x 10
   # inlet's and 3.5 % above a 20 x 21 sampling (demo-2d's), a bridge resolution error the gap density
   # inherits.
   mesh: {inlet_nx: 5, inlet_ny: 7, n_axial: 8, velocity_element_3d: P2}
@@ -23,21 +23,20 @@ fem:
   solver: {tolerance: 1.0e-4, max_iterations: 40, slip_regularization: 1.0e-2}
   output: {vtk_every: 1}
 
-# ---- DEM (owner: DEM stage). The ci particles (r_P = 2.0 mm, E = 8e6 Pa; see ci.yaml for why the
-# barrel and gap are widened; gap 1.0 cm here) with a 4-pitch screw, 1.2 s of transient and 4
-# recorded turns (DEM to 6.25 s: steady by ~1.7 s, so the bridge records 3 whole turns from 2.5 s).
+# ---- DEM. The ci particles (r_P = 2.0 mm, E = 8e6 Pa; see ci.yaml for why the barrel and gap are
+# widened; gap 1.0 cm here) with a 4-pitch screw, 1.2 s of transient and 4 recorded turns (DEM to
+# 6.25 s: steady by ~1.9 s, so the bridge records 3 whole turns from 2.5 s).
 operation:
   roll_rpm: 40           # rpm, see geometry.rolls.gap below (the DEM rolls turn at it too)
 geometry:
   screw: {length: 0.078}
   casing: {radius: 0.0223}
-  # DECISION (FEM regime): the coarse DEM delivers ~5x the paper's flow per roll width (issue #9), so
-  # the rolls turn faster than the paper's 6 rpm and the gap is wider than its 2 mm. 40 rpm, not the
-  # 30 rpm of the plane-strain demo (before 2026-12-14): at 30 rpm the mean inlet speed is 0.080 of
-  # the roll surface speed, and there the 3-D spin-up limit-cycles (a feed-zone cell at the taper /
-  # cheek-plate junction keeps reaching rho = 1; README "3-D feed limit"). At 40 rpm the DEM
-  # delivers about the same flow (6.37e-6 against 6.44e-6 m^3/s of solid at z1), the ratio is 0.058,
-  # and the 3 mm gap asks rho_gap 0.55 (a-priori balance).
+  # DECISION (FEM regime): the coarse DEM delivers ~5x the paper's flow per roll width, so the rolls
+  # turn faster than the paper's 6 rpm and the gap is wider than its 2 mm. 40 rpm, not 30: at 30 rpm
+  # the mean inlet speed is 0.080 of the roll surface speed, and there the 3-D spin-up limit-cycles
+  # (a feed-zone cell at the taper / cheek-plate junction keeps reaching rho = 1; docs/decisions.md,
+  # "3-D feed limit"). At 40 rpm the DEM delivers about the same flow (6.37e-6 against 6.44e-6 m^3/s
+  # of solid at z1), the ratio is 0.058, and the 3 mm gap asks rho_gap 0.55 (a-priori balance).
   rolls: {gap: 0.003}
   hopper: {z_start: 0.004, length: 0.025, height: 0.045}
   mesh: {flight_segments_per_turn: 20}
@@ -46,9 +45,10 @@ dem:
   particle: {radius_classes: 3}
   # E = 8e6 Pa, r_P = 2.0 mm. Pre-fill near the running packing: the screw channel packed at 0.9 r
   # (solid fraction 0.38; running ~0.41), overlaps relaxed in the first 0.02 s of loading
-  # (dem_input.prefill_particles; fractions in run.json). Measured (5 s runs, bridge rule, tol 0.10):
-  # fcc pre-fill never steady; non-overlapping helical pre-fill steady at 2.12 s; this one at 1.63 s;
-  # channel 0.85 r + chamber 0.96 r at 1.72 s (the machine keeps compacting slowly for seconds).
+  # (workflow_scripts/dem/inputs.py prefill_particles; fractions in run.json). Measured (5 s runs,
+  # steady-state rule, tol 0.10): fcc pre-fill never steady; non-overlapping helical pre-fill steady
+  # at 2.12 s; this one at 1.63 s; channel 0.85 r + chamber 0.96 r at 1.72 s (the machine keeps
+  # compacting slowly for seconds).
   knobs: {stiffness_scale: 8.0e-4, size_scale: 2.2222222222, prefill: true, prefill_channel_radius_scale: 0.9}
   timestep: 2.5e-5          # s, 0.18 x Rayleigh (r_min = 1.8 mm, E = 8e6 Pa)
   phases: {loading_time: 0.05, relax_time: 0.02, transient_time: 1.2, steady_turns: 4, loading_screw_fraction: 0.25}
@@ -59,9 +59,7 @@ dem:
   # (one contact growing over 0.1 s, no lost particles), so demo allows 0.25 (a blow-up goes far beyond)
   guards: {max_overlap_ratio: 0.25}
 # Eq. 10 with D = 5 mm and r_max = 2.2 mm needs l < 4.56 cm; the DEM records 4 turns.
-# (Set by the DEM stage for these particles; CG owner to review.)
-# Bridge review: recording starts on the next whole T_S after the steady time (DESIGN §3). The DEM
-# records [1.25, 6.25] s; averaging 3 turns needs steady by 2.5 s. DEM stage, measured (2026-12-13,
-# paper rules, tolerance 0.10): steady at 2.11 s, recording [2.5, 6.25] s, S <= 0.09 over the last hold.
-# With the rolls at 40 rpm (2026-12-14): steady at 1.88 s, S <= 0.10 over the last hold, DEM 382 s.
+# Recording starts on the next whole T_S after the steady time (docs/method.md §3). The DEM records
+# [1.25, 6.25] s; averaging 3 turns needs steady by 2.5 s. Measured with the rolls at 40 rpm (paper
+# rules, tolerance 0.10): steady at 1.88 s, S <= 0.10 over the last hold, recording [2.5, 6.25] s.
 coarse_graining: {side: 0.045, turns: 3}

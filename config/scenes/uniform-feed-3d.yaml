@@ -1,15 +1,15 @@
 # Scene `uniform-feed-3d`: uniform axial inlet velocity, no DEM (stages 1-4 skipped), full 3-D FEM
-# (freefem/compaction3d, issue #6) on a coarse mesh, for users and the 3-D benchmarks.
-# The README's machine: side walls tapering from the 6 cm chamber at z1 to the 3.8 cm rolls and
+# (freefem/fem/three_d) on a coarse mesh, for users and the 3-D benchmarks.
+# The default machine: side walls tapering from the 6 cm chamber at z1 to the 3.8 cm rolls and
 # cheek plates at z2, frictionless chamber walls (fem.friction_chamber, Mazor §2.4). It converges
-# with the associated cap flow (freefem/barotropic_cap.idp; the corner-only rule jammed the taper):
-# measured 74 spin-up steps, ~215 s on a loaded 2-core VM, mass in = out to 0.1 %, rho_gap 0.9 %
+# with the associated cap flow (freefem/common/barotropic_cap.idp; the corner-only rule jams the
+# taper): measured 40 spin-up steps, 44 s on the 2-core VM, mass in = out to 0.1 %, rho_gap 0.9 %
 # below the balance, mirror-symmetric to 1e-10 (tests/test_fem3d_uniform.py).
 scene: uniform-feed-3d
 feed:
   source: uniform
-  # m/s. 3-D mass balance (DESIGN §6): rho_gap = rho_in U w^2 / (omega R g w_R); with w = 6 cm and
-  # w_R = 3.8 cm, U = 1.27 mm/s gives rho_gap = 0.574, the plane-strain uniform-feed scene's value.
+  # m/s. 3-D mass balance (docs/method.md §6): rho_gap = rho_in U w^2 / (omega R g w_R); with w = 6 cm
+  # and w_R = 3.8 cm, U = 1.27 mm/s gives rho_gap = 0.574, the plane-strain uniform-feed scene's value.
   uniform_velocity: 0.00127
 compaction:
   model: fem
