@@ -168,6 +168,12 @@ coarse_graining:
 # ----------------------------------------------------------------------------------------------
 # Regrid onto the FEM inlet nodes (DESIGN §5; Mazor Eqs. 13-14).
 regrid:
+  # What the FEM inlet imposes (docs/inlet_coupling.md). flux: v_FEM = <q_z>/rho_in, <q_z> the
+  # phase-averaged CG solid volume flux density sum_j V_j v_z,j phi, so the FEM takes in exactly the
+  # solid volume the CG sees crossing z1. velocity: the paper's CG velocity <p_z>/<rho> at rho_in
+  # (fem.inlet_relative_density), which overfeeds by rho_in/<nu> wherever the DEM powder is looser
+  # than rho_in (measured: FEM inflow 1.9-2.1 x the DEM's solid flow on the ci and demo feeds).
+  coupling: flux              # flux | velocity
   # The FEM inlet is the whole chamber section (side w = 6 cm), the CG nodes span only the square of
   # side l - 2 dx (Eq. 10 keeps them a distance D off the walls), so a band of FEM inlet nodes lies
   # outside the CG data. DECISION (DESIGN §5 asks for a stated policy; workflow_scripts/keys.py):
@@ -179,7 +185,7 @@ regrid:
   outside_policy: nearest_valid  # nearest_valid | zero
   # CG nodes whose solid fraction is below this are masked too (then follow outside_policy). 0 = the
   # paper's rule (only nodes with no particle within D are undefined). Why and when to raise it:
-  # workflow_scripts/bridge_regrid.source_mask.
+  # workflow_scripts/bridge/regrid.source_mask. Coupling velocity only.
   min_solid_fraction: 0.0
 
 # ----------------------------------------------------------------------------------------------

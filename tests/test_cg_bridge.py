@@ -41,6 +41,9 @@ STEADY_RULES = {"tolerance": 0.1, "smoothing_turns": 1, "reference_window_turns"
 def synthetic_cfg(screw_rpm, turns=2, dimension=3, **extra):
     over = {"operation": {"screw_rpm": screw_rpm}, "coarse_graining": {"turns": turns},
             "steady_state": STEADY_RULES,
+            # these tests check the recovered velocity history: the CG-velocity coupling (the flux
+            # coupling's synthetic checks are in test_inlet_coupling.py)
+            "regrid": {"coupling": "velocity"},
             # nominal DEM phases consistent with the synthetic record (checked by the config rules)
             "dem": {"phases": {"loading_time": 0.05, "transient_time": 0.45, "steady_turns": turns + 1}},
             "fem": {"dimension": dimension, "mesh": {"inlet_nx": 13, "inlet_ny": 11}}}
@@ -259,6 +262,7 @@ def test_bridge_rules_through_snakemake(tmp_path):
     from rule_harness import run_rule
 
     overrides = {"operation": {"screw_rpm": 240}, "coarse_graining": {"turns": 2}, "steady_state": STEADY_RULES,
+                 "regrid": {"coupling": "velocity"},
                  "dem": {"phases": {"loading_time": 0.05, "transient_time": 0.45, "steady_turns": 3}}, "fem": {"dimension": 3, "mesh": {"inlet_nx": 13, "inlet_ny": 11}}}
     cfg = deep_merge(load_config("ci"), overrides)
     scene = cfg["scene"]

@@ -12,6 +12,7 @@ density            (nt, ny, nx)                mass density ρ [kg/m³]
 momentum           (nt, 3, ny, nx)             momentum density p [kg/(m² s)]
 velocity           (nt, 3, ny, nx)             v = p/ρ [m/s], NaN where ``mask``
 solid_fraction     (nt, ny, nx)                Σ V_j φ [-]
+solid_flux         (nt, 3, ny, nx)             solid volume flux density q = Σ V_j v_j φ [m/s]
 mask               (nt, ny, nx) bool           True: no particle within D (undefined)
 n_particles        (nt,)                       particles in the snapshot
 =================  ==========================  ===========================================
@@ -131,6 +132,7 @@ def coarse_grain_stream(cfg: Mapping, slab, run_json, steady_json) -> tuple[dict
     momentum = np.empty((nt, 3, ny, nx))
     velocity = np.empty((nt, 3, ny, nx))
     solid = np.empty((nt, ny, nx))
+    solid_flux = np.empty((nt, 3, ny, nx))
     mask = np.empty((nt, ny, nx), bool)
     n_particles = np.empty(nt, np.int64)
     r_max_seen = 0.0
@@ -148,6 +150,7 @@ def coarse_grain_stream(cfg: Mapping, slab, run_json, steady_json) -> tuple[dict
         momentum[i] = f.momentum.T.reshape(3, ny, nx)
         velocity[i] = f.velocity.T.reshape(3, ny, nx)
         solid[i] = f.solid_fraction.reshape(ny, nx)
+        solid_flux[i] = f.solid_flux.T.reshape(3, ny, nx)
         mask[i] = f.mask.reshape(ny, nx)
         n_particles[i] = snap.n_atoms
         done[i] = True
@@ -175,6 +178,7 @@ def coarse_grain_stream(cfg: Mapping, slab, run_json, steady_json) -> tuple[dict
     }
     arrays = dict(time=info.time_of(steps), step=steps, x=grid.x, y=grid.y, density=density,
                   momentum=momentum, velocity=velocity, solid_fraction=solid, mask=mask,
+                  solid_flux=solid_flux,
                   n_particles=n_particles)
     return arrays, meta
 

@@ -5,7 +5,9 @@ Input ``bridge/cg_snapshots.npz``. Outputs:
 * ``bridge/cg_phase_average.npz``: ``phase_time`` (n_phases,) [s]; ``density`` (n_phases, ny, nx)
   [kg/m³]; ``velocity`` (n_phases, 3, ny, nx) [m/s]; ``momentum`` (n_phases, 3, ny, nx)
   [kg/(m² s)]; ``v_r``, ``v_theta`` (n_phases, ny, nx) [m/s]
-  (Eq. 12, NaN at r = 0); ``solid_fraction`` [-]; ``count`` (n_phases, ny, nx) turns that
+  (Eq. 12, NaN at r = 0); ``solid_fraction`` [-]; ``solid_flux`` (n_phases, 3, ny, nx) [m/s]
+  (⟨Σ V_j v_j φ⟩, the solid volume flux density, 0 where no particle; present when the CG file has
+  it); ``count`` (n_phases, ny, nx) turns that
   contributed; ``mask`` (n_phases, ny, nx) True where no turn defined the node; ``x``, ``y`` [m];
   ``metadata`` (JSON, incl. ``phase_sampling``: "exact" or "linear-in-time").
 * ``bridge/vtk/``: one ``phase_NNNN.vtu`` per phase and ``phase_average.pvd`` (ParaView time series,
@@ -43,13 +45,18 @@ def average(cg: dict, meta: dict) -> tuple[dict, dict]:
     rho, _ = phase_average(cg["density"], sampling)
     solid, _ = phase_average(cg["solid_fraction"], sampling)
     momentum, _ = phase_average(cg["momentum"], sampling)             # (nph, 3, ny, nx), kg/(m² s)
+    # the solid volume flux is, like ρ and p, an extensive density: averaged as is (0 counts), so its
+    # phase mean keeps ∂⟨ν⟩/∂t + ∇·⟨q⟩ = 0 (flux coupling, regrid.coupling)
+    flux = phase_average(cg["solid_flux"], sampling)[0] if "solid_flux" in cg else None
     xx, yy = np.meshgrid(cg["x"], cg["y"], indexing="xy")
     sign = int(meta.get("rotation_sign", -1))
     v_r, v_t = cylindrical_components(v_mean[:, 0], v_mean[:, 1], xx, yy, sign)
     mask = count == 0
     out = dict(phase_time=sampling.phase_times, x=cg["x"], y=cg["y"], density=rho, velocity=v_mean,
                momentum=momentum, v_r=v_r, v_theta=v_t, solid_fraction=solid, count=count, mask=mask)
-    m = {k: meta[k] for k in ("grid", "cg_width", "period", "output_interval", "snapshot_interval", "turns",
+    if flux is not None:
+        out["solid_flux"] = flux
+    m = {k: meta[k] for k in ("grid", "cg_width", "wall_correction", "period", "output_interval", "snapshot_interval", "turns",
                               "t_record_start", "t_record_end", "screw_omega", "screw_angle_at_phase_zero")
          if k in meta}
     defined = ~mask
@@ -89,6 +96,8 @@ def write_vtk(out: dict, z: float, directory: Path) -> Path:
                 "v_r": out["v_r"][q].ravel(), "v_theta": out["v_theta"][q].ravel(),
                 "density": out["density"][q].ravel(), "solid_fraction": out["solid_fraction"][q].ravel(),
                 "undefined": out["mask"][q].ravel().astype(np.int32), "turns": out["count"][q].ravel()}
+        if "solid_flux" in out:
+            data["solid_flux_z"] = out["solid_flux"][q, 2].ravel()
         tmp = directory / (name + ".tmp.vtu")
         meshio.write(tmp, meshio.Mesh(points, [("quad", quads)], point_data=data), binary=True)
         os.replace(tmp, directory / name)

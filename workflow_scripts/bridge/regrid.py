@@ -1,4 +1,12 @@
-"""Stage: Keys bicubic regrid of the phase-averaged ⟨v_z⟩ onto the FEM inlet nodes (Eqs. 13-14).
+"""Stage: Keys bicubic regrid of the phase-averaged inlet field onto the FEM inlet nodes (Eqs. 13-14).
+
+What is regridded is ``regrid.coupling`` (docs/inlet_coupling.md):
+
+* ``flux`` (default): v_FEM = ⟨q_z⟩/ρ_in with ⟨q_z⟩ = ⟨Σ_j V_j v_z,j φ⟩ the phase-averaged solid volume
+  flux density, so ρ_in ∫ v_FEM dA = ∫ ⟨q_z⟩ dA: the FEM takes in the solid volume the DEM delivers.
+  Defined everywhere (0 where no particle is within D), so nothing is masked or filled.
+* ``velocity``: the paper's v_FEM = ⟨v_z⟩ = ⟨p_z⟩/⟨ρ⟩ (mass-weighted CG velocity) at ρ_in, which feeds
+  ρ_in/⟨ν⟩ times the DEM flux at every point (overfeeds a loose fringe).
 
 Input ``bridge/cg_phase_average.npz`` (and ``bridge/steady_state.json`` for the DEM throughput).
 The FEM inlet node set is :func:`workflow_scripts.feed.inlet_field.fem_inlet_nodes` (the one definition the
@@ -48,13 +56,43 @@ def source_mask(avg: dict, min_solid_fraction: float) -> np.ndarray:
     return mask
 
 
+COUPLINGS = ("flux", "velocity")
+COUPLING_TEXT = {
+    "flux": "v_FEM = <q_z>/rho_in, <q_z> = phase mean of sum_j V_j v_z,j phi (solid volume flux density); "
+            "rho_in * integral of v_FEM dA = integral of <q_z> dA",
+    "velocity": "v_FEM = <v_z> = <p_z>/<rho> (mass-weighted CG velocity, Mazor Eq. 8/11) at rho_in",
+}
+
+
+def solid_flux_z(avg: dict, cfg: Mapping) -> tuple[np.ndarray, str]:
+    """Phase-averaged axial solid volume flux density ⟨q_z⟩ (n_phases, ny, nx) [m/s] and where it came
+    from: the CG's own ``solid_flux`` or, for an average written before it existed, ⟨p_z⟩/ρ_s (the same
+    number for one particle density ρ_s = dem.particle.density)."""
+    if "solid_flux" in avg:
+        return np.asarray(avg["solid_flux"][:, 2], float), "solid_flux"
+    return np.asarray(avg["momentum"][:, 2], float) / float(cfg["dem"]["particle"]["density"]), "momentum/rho_s"
+
+
+def coupling_source(cfg: Mapping, avg: dict) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The CG field the regrid interpolates, (n_phases, ny, nx) [m/s], its undefined mask and notes."""
+    coupling = cfg["regrid"].get("coupling", "flux")
+    if coupling == "velocity":
+        return (avg["velocity"][:, 2], source_mask(avg, float(cfg["regrid"].get("min_solid_fraction", 0.0))),
+                {})
+    if coupling != "flux":
+        raise ValueError(f"regrid.coupling = {coupling!r}: must be one of {COUPLINGS}")
+    q, origin = solid_flux_z(avg, cfg)
+    rho_in = float(cfg["fem"]["inlet_relative_density"])
+    return q / rho_in, np.zeros(q.shape, bool), {"flux_source": origin}
+
+
 def regrid_inlet(cfg: Mapping, avg: dict, meta: dict, steady: Mapping | None = None):
     """(nodes, phase times, v_z (n_phases, n_nodes), period, metadata) for the inlet file."""
     policy = cfg["regrid"]["outside_policy"]
+    coupling = cfg["regrid"].get("coupling", "flux")
     dim = int(cfg["fem"]["dimension"])
     nodes = fem_inlet_nodes(cfg)
-    vz_cg = avg["velocity"][:, 2]
-    mask = source_mask(avg, float(cfg["regrid"].get("min_solid_fraction", 0.0)))
+    vz_cg, mask, notes = coupling_source(cfg, avg)
     # plane strain: regrid onto the 3-D inlet grid, then the flow per roll width across x
     # (inlet.plane_strain_inlet_velocity: the 2-D gap then obeys the 3-D mass balance)
     vz, info = regrid(vz_cg, mask, avg["x"], avg["y"], fem_inlet_nodes(cfg, dimension=3), policy)
@@ -63,7 +101,8 @@ def regrid_inlet(cfg: Mapping, avg: dict, meta: dict, steady: Mapping | None = N
     period = float(meta["period"])
     solid = avg["solid_fraction"]
     masked = info.pop("masked_source_nodes")
-    md = {"source": "dem", **regrid_metadata(policy), **info,
+    md = {"source": "dem", "coupling": coupling, "coupling_text": COUPLING_TEXT[coupling], **notes,
+          **regrid_metadata(policy), **info,
           "masked_source_nodes_max": int(max(masked)),
           "min_solid_fraction": float(cfg["regrid"].get("min_solid_fraction", 0.0)),
           "sparse_source_nodes_max": int((mask & ~np.asarray(avg["mask"], bool)).sum(axis=(1, 2)).max()),
@@ -99,15 +138,17 @@ def plot_fig13(avg: dict, nodes: np.ndarray, vz: np.ndarray, cfg: Mapping, path)
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    mask = source_mask(avg, float(cfg["regrid"].get("min_solid_fraction", 0.0)))
-    cg = np.ma.masked_array(avg["velocity"][0, 2] * 100, mask=mask[0] | ~np.isfinite(avg["velocity"][0, 2]))
+    field, mask, _ = coupling_source(cfg, avg)
+    flux = cfg["regrid"].get("coupling", "flux") == "flux"
+    cg = np.ma.masked_array(field[0] * 100, mask=mask[0] | ~np.isfinite(field[0]))
     both = np.concatenate([cg.compressed(), vz[0] * 100])
     lo, hi = float(both.min()), float(both.max())
     if hi - lo < 1e-6 * max(abs(hi), abs(lo), 1e-12):      # a uniform field: show it as one colour
         lo, hi = lo - 0.01 * abs(lo) - 1e-9, hi + 0.01 * abs(hi) + 1e-9
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), dpi=120, layout="constrained")
     im = axes[0].pcolormesh(avg["x"] * 100, avg["y"] * 100, cg, shading="nearest", vmin=lo, vmax=hi)
-    axes[0].set_title("a) CG ⟨v_z⟩, t* = 0 (masked: blank)" if not float(cfg["regrid"].get("min_solid_fraction", 0.0))
+    axes[0].set_title("a) CG ⟨q_z⟩/ρ_in, t* = 0 (flux coupling)" if flux else
+                      "a) CG ⟨v_z⟩, t* = 0 (masked: blank)" if not float(cfg["regrid"].get("min_solid_fraction", 0.0))
                       else f"a) CG ⟨v_z⟩, t* = 0 (masked or solid fraction < {cfg['regrid']['min_solid_fraction']:g}: blank)",
                       fontsize=10)
     if int(cfg["fem"]["dimension"]) == 3:

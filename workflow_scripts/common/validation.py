@@ -296,6 +296,18 @@ def check_bridge_window(cfg: Mapping) -> list[ConfigProblem]:
     return out
 
 
+def check_regrid(cfg: Mapping) -> list[ConfigProblem]:
+    """The masking threshold belongs to the velocity coupling: the flux is defined everywhere (0 where
+    no particle is within D), and masking it then filling from neighbours would invent flux."""
+    rg = cfg.get("regrid", {})
+    out = []
+    if rg.get("coupling", "flux") == "flux" and float(rg.get("min_solid_fraction", 0.0)) > 0.0:
+        out.append(ConfigProblem("regrid.min_solid_fraction", rg["min_solid_fraction"],
+                                 "must be 0 with regrid.coupling = flux (it masks the CG velocity of a "
+                                 "loose fringe; the flux there is small and is imposed as is)"))
+    return out
+
+
 def check_feed_and_fem(cfg: Mapping) -> list[ConfigProblem]:
     out = []
     f = cfg["feed"]
@@ -427,6 +439,7 @@ CHECKS: list[Callable[[Mapping], list[ConfigProblem]]] = [
     check_dem_run,
     check_cg_grid,
     check_bridge_window,
+    check_regrid,
     check_feed_and_fem,
     check_fem_plane_strain,
     check_fem_time,

@@ -8,6 +8,12 @@ is then one sparse mat-vec:
 * momentum density  p(r_i) = Σ_j m_j v_j W_ij             [kg/(m² s)]
 * velocity          v(r_i) = p(r_i) / ρ(r_i)              [m/s]     (Eq. 8)
 * solid fraction    ν(r_i) = Σ_j (4/3 π a_j³) W_ij        [-]       (Eq. 6 with q_j = particle volume)
+* solid volume flux q(r_i) = Σ_j V_j v_j W_ij             [m/s]     (V_j = 4/3 π a_j³; = p/ρ_s for one
+                                                                     material density ρ_s)
+
+q obeys ∂ν/∂t + ∇·q = 0 snapshot by snapshot, as p does for ρ, so its integral over a plane is the
+kernel-smoothed rate at which particle volume crosses it; the velocity v = p/ρ is a ratio and
+carries no such balance (docs/inlet_coupling.md).
 
 A node with no particle within D has ρ = 0: its velocity is undefined, stored as NaN and flagged
 in ``mask`` (never as a silent zero).
@@ -32,6 +38,7 @@ class CGFields:
     velocity: np.ndarray        # (n, 3) m/s, NaN where masked
     solid_fraction: np.ndarray  # (n,) -
     mask: np.ndarray            # (n,) bool, True = undefined (no particle within D)
+    solid_flux: np.ndarray | None = None   # (n, 3) m/s, Σ V_j v_j W_ij; NaN without radii
 
 
 def kernel_weight_matrix(nodes: np.ndarray, positions: np.ndarray, width: float,
@@ -76,7 +83,11 @@ def coarse_grain(weights: sp.spmatrix, mass: np.ndarray, velocity: np.ndarray,
         vel = momentum / density[:, None]
     vel[mask] = np.nan
     if radius is not None:
-        solid = weights @ (4.0 / 3.0 * np.pi * np.asarray(radius, float) ** 3)
+        volume = 4.0 / 3.0 * np.pi * np.asarray(radius, float) ** 3
+        solid = weights @ volume
+        flux = weights @ (volume[:, None] * velocity)
     else:
         solid = np.full(len(density), np.nan)
-    return CGFields(density=density, momentum=momentum, velocity=vel, solid_fraction=solid, mask=mask)
+        flux = np.full((len(density), 3), np.nan)
+    return CGFields(density=density, momentum=momentum, velocity=vel, solid_fraction=solid, mask=mask,
+                    solid_flux=flux)
