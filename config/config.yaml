@@ -161,6 +161,13 @@ coarse_graining:
   side: 0.05                # m, l = 5 cm; dx = l/(nx+1), dy = l/(ny+1)
   width_over_radius: 2.5    # -, D = 2.5 r_P (Mazor: D = 0.225 cm)
   turns: 5                  # screw turns averaged at fixed phase (Eq. 11; Mazor N = 5)
+  # Near the chamber walls (docs/inlet_coupling.md). eq10 + none is the paper's rule: the nodes stay
+  # a width D off the walls (Eq. 10) and the FEM inlet band outside them follows regrid.outside_policy.
+  # section + mirror: nx x ny cell-centred nodes over the whole w x w section, mirror particles within
+  # D of each wall (double images at corners), so the flux is measured up to the walls and the cells'
+  # sum is the flow through the whole section (coarse_graining.side then unused).
+  grid: eq10                # eq10 | section
+  wall_correction: none     # none | mirror
   # DECISION (Mazor does not say how Fig. 9 was binned): mass-weighted means of the particles in
   # axial bins of width profile_bin_over_width x D over all profile snapshots of the recording window.
   profile_bin_over_width: 1.0  # -, Fig. 9 bin width / D

@@ -229,6 +229,8 @@ properties:
       side: {$ref: "#/$defs/length", description: "m, l, side of the CG square centred on the axis at z1; dx = l/(nx+1)"}
       width_over_radius: {$ref: "#/$defs/positive", description: "-, D / r_P (r_P after dem.knobs.size_scale)"}
       turns: {type: integer, minimum: 1, description: "screw turns N averaged at fixed phase (Eq. 11)"}
+      grid: {enum: [eq10, section], default: eq10, description: "eq10 = the paper's nx x ny nodes over the square of side l, l/(n+1) apart, kept a width D off the walls (Eq. 10); section = nx x ny cell-centred nodes over the whole chamber section w x w, up to half a cell from the walls (side is not used; needs wall_correction mirror to measure the walls)"}
+      wall_correction: {enum: [none, mirror], default: none, description: "none = the bare kernel (fields within D of a wall lose the weight beyond it: 1/2 on the wall); mirror = image particles across each flat chamber wall within D, double images at corners (needs grid section)"}
       profile_bin_over_width: {type: number, exclusiveMinimum: 0, maximum: 20, default: 1.0, description: "-, axial bin width for the mean velocity profile versus z (Fig. 9) in units of D"}
 
   regrid:

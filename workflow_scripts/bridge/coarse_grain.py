@@ -40,10 +40,12 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from workflow_scripts.bridge.cg import (
+    WALL_CORRECTIONS,
     PlaneGrid,
     cg_width,
     coarse_grain,
     kernel_weight_matrix,
+    with_mirror_images,
 )
 from workflow_scripts.bridge.run_record import run_info
 from workflow_scripts.common.atomic import write_npz_atomic
@@ -125,6 +127,11 @@ def coarse_grain_stream(cfg: Mapping, slab, run_json, steady_json) -> tuple[dict
                              f"coarse graining at z1 = {grid.z} m with D = {width:.4g} m needs every particle "
                              f"within [{grid.z - width:.6g}, {grid.z + width:.6g}] m: the DEM ran with another "
                              "D or z1 (rerun it with this config)")
+    wall = cfg["coarse_graining"].get("wall_correction", "none")
+    if wall not in WALL_CORRECTIONS:
+        raise ValueError(f"coarse_graining.wall_correction = {wall!r}: must be one of {WALL_CORRECTIONS}")
+    half = 0.5 * float(cfg["geometry"]["chamber"]["side"])
+    n_images = 0
     nodes = grid.nodes()
     node_tree = cKDTree(nodes)
     nt, (ny, nx) = len(steps), grid.shape
@@ -144,8 +151,13 @@ def coarse_grain_stream(cfg: Mapping, slab, run_json, steady_json) -> tuple[dict
         radius = snap["radius"]
         if radius.size:
             r_max_seen = max(r_max_seen, float(radius.max()))
-        weights = kernel_weight_matrix(nodes, snap.positions(), width, node_tree)
-        f = coarse_grain(weights, snap["mass"], snap.velocities(), radius)
+        pos, vel, mass = snap.positions(), snap.velocities(), snap["mass"]
+        if wall == "mirror":
+            n0 = len(mass)
+            pos, vel, mass, radius = with_mirror_images(pos, vel, mass, radius, half, half, width)
+            n_images += len(mass) - n0
+        weights = kernel_weight_matrix(nodes, pos, width, node_tree)
+        f = coarse_grain(weights, mass, vel, radius)
         density[i] = f.density.reshape(ny, nx)
         momentum[i] = f.momentum.T.reshape(3, ny, nx)
         velocity[i] = f.velocity.T.reshape(3, ny, nx)
@@ -165,9 +177,11 @@ def coarse_grain_stream(cfg: Mapping, slab, run_json, steady_json) -> tuple[dict
           f"{_time.perf_counter() - t0:.2f} s")
     meta = {
         "grid": grid.metadata(), "cg_width": width, "kernel": "Lucy 3-D (Eq. 7)",
+        "wall_correction": wall, "mirror_images_per_snapshot": n_images / max(nt, 1),
         "eq10": {"max_spacing": max(grid.dx, grid.dy), "D": width,
                  "upper": 0.5 * float(cfg["geometry"]["chamber"]["side"]) - 0.5 * grid.side - r_max_seen,
-                 "r_max_data": r_max_seen},
+                 "r_max_data": r_max_seen,
+                 "upper_applies": grid.layout == "eq10"},   # the section grid reaches the walls by design
         "t_record_start": t_start, "t_record_end": t_end, "period": info.screw_period,
         "rotation_sign": info.rotation_sign, "screw_omega": info.screw_omega,
         "screw_angle_at_phase_zero": info.screw_angle(t_start),   # rad, DEM convention; None if unknown

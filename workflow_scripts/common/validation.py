@@ -61,8 +61,12 @@ def roll_meets_wall_z(roll_radius: float, gap: float, center_z: float, half_side
 
 
 def cg_grid_spacing(cfg: Mapping) -> tuple[float, float]:
-    """(dx, dy) = (l/(NX+1), l/(NY+1)) [m] of the coarse-graining grid (DESIGN §4)."""
+    """(dx, dy) [m] of the coarse-graining grid: (l/(NX+1), l/(NY+1)) for the paper's layout
+    (DESIGN §4), (w/NX, w/NY) for the cell-centred full-section layout (coarse_graining.grid)."""
     cg = cfg["coarse_graining"]
+    if cg.get("grid", "eq10") == "section":
+        w = float(cfg["geometry"]["chamber"]["side"])
+        return w / int(cg["nx"]), w / int(cg["ny"])
     side = float(cg["side"])
     return side / (int(cg["nx"]) + 1), side / (int(cg["ny"]) + 1)
 
@@ -241,18 +245,29 @@ def check_cg_grid(cfg: Mapping, r_max: float | None = None) -> list[ConfigProble
 
     ``r_max`` defaults to the largest radius the config allows; the CG stage passes the largest
     radius found in the DEM data, so the same rule is applied again to what was actually simulated.
+    With the full-section grid (coarse_graining.grid = section) the nodes reach the walls by design,
+    so only max(dx, dy) < D applies, and the mirror wall correction needs that grid (with the
+    Eq. 10 grid no kernel reaches a wall, and mirrors change nothing).
     """
     dx, dy = cg_grid_spacing(cfg)
     width = cg_width(cfg)
     if r_max is None:
         _, r_max = particle_radius_range(cfg)
-    side = float(cfg["coarse_graining"]["side"])
-    upper = 0.5 * float(cfg["geometry"]["chamber"]["side"]) - 0.5 * side - r_max
+    cg = cfg["coarse_graining"]
+    section = cg.get("grid", "eq10") == "section"
     out = []
     if not max(dx, dy) < width:
         out.append(ConfigProblem("coarse_graining.width_over_radius", cfg["coarse_graining"]["width_over_radius"],
                                  f"Eq. 10: D = {width:.4g} m must exceed the grid spacing max(dx, dy) = "
                                  f"{max(dx, dy):.4g} m (raise nx/ny or D)"))
+    if cg.get("wall_correction", "none") == "mirror" and not section:
+        out.append(ConfigProblem("coarse_graining.wall_correction", "mirror",
+                                 "needs coarse_graining.grid = section (the Eq. 10 grid keeps every node "
+                                 "a width D off the walls, where mirror particles contribute nothing)"))
+    if section:
+        return out
+    side = float(cg["side"])
+    upper = 0.5 * float(cfg["geometry"]["chamber"]["side"]) - 0.5 * side - r_max
     if not width < upper:
         out.append(ConfigProblem("coarse_graining.side", side,
                                  f"Eq. 10: D = {width:.4g} m must be < w/2 - l/2 - r_max = {upper:.4g} m "
