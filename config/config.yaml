@@ -181,6 +181,10 @@ regrid:
   # (fem.inlet_relative_density), which overfeeds by rho_in/<nu> wherever the DEM powder is looser
   # than rho_in (measured: FEM inflow 1.9-2.1 x the DEM's solid flow on the ci and demo feeds).
   coupling: flux              # flux | velocity
+  # Flux coupling: Keys samples the CG field at the FEM nodes (Eqs. 13-14), which misses the flow
+  # by a few % on coarse FEM inlets; conservative scales each phase so the FEM's own face integral
+  # (its P1 nodal weights) equals the CG flow, point keeps the Keys values (velocity coupling: point).
+  transfer: conservative      # conservative | point
   # The FEM inlet is the whole chamber section (side w = 6 cm), the CG nodes span only the square of
   # side l - 2 dx (Eq. 10 keeps them a distance D off the walls), so a band of FEM inlet nodes lies
   # outside the CG data. DECISION (DESIGN §5 asks for a stated policy; workflow_scripts/keys.py):

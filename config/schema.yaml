@@ -238,6 +238,7 @@ properties:
     additionalProperties: false
     properties:
       coupling: {enum: [flux, velocity], default: flux, description: "what the FEM inlet imposes: flux = v_FEM = <q_z>/rho_in with <q_z> the phase-averaged CG solid volume flux density (the FEM takes in the DEM's solid volume flow); velocity = the CG velocity <p_z>/<rho> at rho_in (Mazor; overfeeds by rho_in/<nu> pointwise)"}
+      transfer: {enum: [conservative, point], default: conservative, description: "flux coupling only: conservative = Keys point values scaled per phase so the FEM's inlet face integral (its own nodal weights) equals the CG's flow through the section; point = Keys values as they are (biased by a few % on coarse FEM inlets). The velocity coupling always uses point values"}
       outside_policy: {enum: [nearest_valid, zero], description: "FEM inlet nodes outside the CG node rectangle and masked CG nodes: nearest_valid = clamp onto the rectangle and fill masked nodes from the nearest defined node; zero = 0 m/s there"}
       min_solid_fraction: {type: number, minimum: 0, exclusiveMaximum: 1, description: "CG nodes with a solid fraction below this count as masked (a loose free-surface fringe); 0 = only nodes with no particle within D. Coupling velocity only (the flux is defined everywhere)"}
 

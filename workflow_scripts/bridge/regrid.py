@@ -35,6 +35,7 @@ from workflow_scripts.common.atomic import read_npz, savefig_atomic
 from workflow_scripts.common.entry import run_stage
 from workflow_scripts.feed.inlet_field import (
     fem_inlet_nodes,
+    inlet_face_weights,
     inlet_flow_rate,
     plane_strain_inlet_velocity,
     write_inlet_velocity,
@@ -86,6 +87,34 @@ def coupling_source(cfg: Mapping, avg: dict) -> tuple[np.ndarray, np.ndarray, di
     return q / rho_in, np.zeros(q.shape, bool), {"flux_source": origin}
 
 
+TRANSFERS = ("conservative", "point")
+
+
+def cg_flow_per_phase(values: np.ndarray, meta: Mapping) -> np.ndarray:
+    """Σ_i A_i f_i per phase over the CG cells (midpoint rule, A_i = dx dy) of ``values``
+    (n_phases, ny, nx): with the section grid the integral over the whole chamber section."""
+    g = meta["grid"]
+    return np.asarray(values, float).sum(axis=(-2, -1)) * float(g["dx"]) * float(g["dy"])
+
+
+def conservative_scale(v_nodes: np.ndarray, target: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Per-phase factors s_p with Σ_k a_k s_p v_pk = target_p (the scaled-consistent transfer).
+
+    ``v_nodes`` (n_phases, n_nodes) point-interpolated values, ``target`` (n_phases,) the source
+    integral, ``weights`` (n_nodes,) the face weights a_k. A phase whose interpolated integral is not
+    positive while its target is cannot be scaled and is refused; both zero gives s = 1.
+    """
+    have = np.asarray(v_nodes, float) @ np.asarray(weights, float)
+    target = np.asarray(target, float)
+    bad = ~(have > 0) & (target != 0)
+    if bad.any():
+        p = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"conservative transfer: phase {p} has source flow {target[p]:.4g} but the "
+                         f"interpolated field integrates to {have[p]:.4g} (no positive scale exists); "
+                         "use regrid.transfer = point")
+    return np.where(have > 0, target / np.where(have > 0, have, 1.0), 1.0)
+
+
 def regrid_inlet(cfg: Mapping, avg: dict, meta: dict, steady: Mapping | None = None):
     """(nodes, phase times, v_z (n_phases, n_nodes), period, metadata) for the inlet file."""
     policy = cfg["regrid"]["outside_policy"]
@@ -96,13 +125,34 @@ def regrid_inlet(cfg: Mapping, avg: dict, meta: dict, steady: Mapping | None = N
     # plane strain: regrid onto the 3-D inlet grid, then the flow per roll width across x
     # (inlet.plane_strain_inlet_velocity: the 2-D gap then obeys the 3-D mass balance)
     vz, info = regrid(vz_cg, mask, avg["x"], avg["y"], fem_inlet_nodes(cfg, dimension=3), policy)
+    # Conservative transfer (flux coupling; docs/inlet_coupling.md): scale each phase so the face
+    # integral the FEM computes, Σ a_k v_k with its own nodal weights, is the CG's Σ A_i q_i / ρ_in.
+    transfer = cfg["regrid"].get("transfer", "conservative") if coupling == "flux" else "point"
+    if transfer not in TRANSFERS:
+        raise ValueError(f"regrid.transfer = {transfer!r}: must be one of {TRANSFERS}")
+    transfer_md = {"transfer": transfer}
+    if coupling == "flux":
+        target = cg_flow_per_phase(vz_cg, meta)                  # m³/s of bulk at ρ_in per phase
+        # the FEM that reads the file: 3-D integrates P1 on its face triangles; plane strain takes the
+        # trapezoidal x-integral of this 3-D field (plane_strain_inlet_velocity) and P1 along y,
+        # i.e. the tensor trapezoidal rule
+        rule = "fem" if dim == 3 else "trapezoid"
+        weights = inlet_face_weights(cfg, dimension=3, rule=rule)
+        point_flow = vz @ weights
+        transfer_md.update(transfer_weights=rule,
+                           point_over_cg_flow_range=[float((point_flow / target).min()),
+                                                     float((point_flow / target).max())])
+        if transfer == "conservative":
+            scale = conservative_scale(vz, target, weights)
+            vz = vz * scale[:, None]
+            transfer_md["scale_range"] = [float(scale.min()), float(scale.max())]
     if dim == 2:
         vz = plane_strain_inlet_velocity(vz, cfg)
     period = float(meta["period"])
     solid = avg["solid_fraction"]
     masked = info.pop("masked_source_nodes")
     md = {"source": "dem", "coupling": coupling, "coupling_text": COUPLING_TEXT[coupling], **notes,
-          **regrid_metadata(policy), **info,
+          **regrid_metadata(policy), **info, **transfer_md,
           "masked_source_nodes_max": int(max(masked)),
           "min_solid_fraction": float(cfg["regrid"].get("min_solid_fraction", 0.0)),
           "sparse_source_nodes_max": int((mask & ~np.asarray(avg["mask"], bool)).sum(axis=(1, 2)).max()),
@@ -127,9 +177,13 @@ def regrid_inlet(cfg: Mapping, avg: dict, meta: dict, steady: Mapping | None = N
     if dim == 3:
         flow = inlet_flow_rate(nodes, vz, cfg)                       # m³/s of bulk per phase
         md["fem_solid_inflow"] = float(cfg["fem"]["inlet_relative_density"]) * float(flow.mean())
+        # the same with the FEM's own face weights (P1 on its inlet triangles: what FreeFEM integrates)
+        md["fem_solid_inflow_face_p1"] = float(cfg["fem"]["inlet_relative_density"]) * float(
+            (vz @ inlet_face_weights(cfg, dimension=3, rule="fem")).mean())
         md["fem_bulk_inflow_range"] = [float(flow.min()), float(flow.max())]
         if "dem_solid_flow_z1" in md:
             md["fem_over_dem_solid_flow"] = md["fem_solid_inflow"] / md["dem_solid_flow_z1"]
+            md["fem_p1_over_dem_solid_flow"] = md["fem_solid_inflow_face_p1"] / md["dem_solid_flow_z1"]
     return nodes, avg["phase_time"], vz, period, md
 
 

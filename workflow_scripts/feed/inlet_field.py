@@ -65,6 +65,50 @@ def inlet_area(cfg: Mapping, dimension: int | None = None) -> float:
     return (y1 - y0) * ((x1 - x0) if dim == 3 else 1.0)
 
 
+def _trapezoid_weights(n: int, length: float) -> np.ndarray:
+    h = length / (n - 1)
+    w = np.full(n, h)
+    w[[0, -1]] = 0.5 * h
+    return w
+
+
+def inlet_face_weights(cfg: Mapping, dimension: int | None = None, rule: str = "trapezoid") -> np.ndarray:
+    """Nodal weights a_k [m²] (3-D) or [m] (2-D) of the inlet face, Σ_k a_k v_k = ∫ v dA, on
+    :func:`fem_inlet_nodes` (x fastest).
+
+    ``rule`` "trapezoid": the tensor trapezoidal rule of :func:`inlet_flow_rate` (the a-priori mass
+    balance's quadrature). "fem": ∫_Γ N_k dA for the P1 hat functions of the FEM's own inlet face
+    (3-D: freefem/fem/three_d/mesh.idp, cube(..., flags = 5), whose face cells are split along
+    diagonals alternating with the cell parity (i + j): even cells from (i+1, j) to (i, j+1), odd
+    ones from (i, j) to (i+1, j+1); each triangle gives a third of its area to each vertex, checked
+    against FreeFEM's int2d in tests/test_inlet_coupling.py). In plane strain both rules are the
+    trapezoidal rule along y (P1 on a line).
+    """
+    if rule not in ("trapezoid", "fem"):
+        raise ValueError(f"inlet face weights: rule {rule!r} must be trapezoid or fem")
+    dim = int(cfg["fem"]["dimension"] if dimension is None else dimension)
+    x0, x1, y0, y1 = inlet_rectangle(cfg)
+    ny = int(cfg["fem"]["mesh"]["inlet_ny"])
+    wy = _trapezoid_weights(ny, y1 - y0)
+    if dim == 2:
+        return wy
+    nx = int(cfg["fem"]["mesh"]["inlet_nx"])
+    if rule == "trapezoid":
+        return np.outer(wy, _trapezoid_weights(nx, x1 - x0)).ravel()
+    third = (x1 - x0) / (nx - 1) * (y1 - y0) / (ny - 1) / 6.0     # (cell area / 2) / 3
+    a = np.zeros((ny, nx))
+    for j in range(ny - 1):
+        for i in range(nx - 1):
+            a[j:j + 2, i:i + 2] += third                          # every vertex is in one triangle
+            if (i + j) % 2 == 0:                                  # diagonal (i+1, j)-(i, j+1)
+                a[j, i + 1] += third
+                a[j + 1, i] += third
+            else:                                                 # diagonal (i, j)-(i+1, j+1)
+                a[j, i] += third
+                a[j + 1, i + 1] += third
+    return a.ravel()
+
+
 def inlet_flow_rate(nodes: np.ndarray, vz: np.ndarray, cfg: Mapping, dimension: int | None = None) -> np.ndarray:
     """Volumetric inflow ∫ v_z dA per phase [m^3/s] (3-D) or [m^2/s] per width (2-D).
 
