@@ -163,6 +163,13 @@ coarse_graining:
   side: 0.05                # m, l = 5 cm; dx = l/(nx+1), dy = l/(ny+1)
   width_over_radius: 2.5    # -, D = 2.5 r_P (Mazor: D = 0.225 cm)
   turns: 5                  # screw turns averaged at fixed phase (Eq. 11; Mazor N = 5)
+  # Near the chamber walls (docs/inlet_coupling.md). eq10 + none is the paper's rule: the nodes stay
+  # a width D off the walls (Eq. 10) and the FEM inlet band outside them follows regrid.outside_policy.
+  # section + mirror: nx x ny cell-centred nodes over the whole w x w section, mirror particles within
+  # D of each wall (double images at corners), so the flux is measured up to the walls and the cells'
+  # sum is the flow through the whole section (coarse_graining.side then unused).
+  grid: eq10                # eq10 | section
+  wall_correction: none     # none | mirror
   # DECISION (Mazor does not say how Fig. 9 was binned): mass-weighted means of the particles in
   # axial bins of width profile_bin_over_width x D over all profile snapshots of the recording window.
   profile_bin_over_width: 1.0  # -, Fig. 9 bin width / D
@@ -170,6 +177,16 @@ coarse_graining:
 # ----------------------------------------------------------------------------------------------
 # Regrid onto the FEM inlet nodes (docs/method.md §5; Mazor Eqs. 13-14).
 regrid:
+  # What the FEM inlet imposes (docs/inlet_coupling.md). flux: v_FEM = <q_z>/rho_in, <q_z> the
+  # phase-averaged CG solid volume flux density sum_j V_j v_z,j phi, so the FEM takes in exactly the
+  # solid volume the CG sees crossing z1. velocity: the paper's CG velocity <p_z>/<rho> at rho_in
+  # (fem.inlet_relative_density), which overfeeds by rho_in/<nu> wherever the DEM powder is looser
+  # than rho_in (measured: FEM inflow 1.9-2.1 x the DEM's solid flow on the ci and demo feeds).
+  coupling: flux              # flux | velocity
+  # Flux coupling: Keys samples the CG field at the FEM nodes (Eqs. 13-14), which misses the flow
+  # by a few % on coarse FEM inlets; conservative scales each phase so the FEM's own face integral
+  # (its P1 nodal weights) equals the CG flow, point keeps the Keys values (velocity coupling: point).
+  transfer: conservative      # conservative | point
   # The FEM inlet is the whole chamber section (side w = 6 cm), the CG nodes span only the square of
   # side l - 2 dx (Eq. 10 keeps them a distance D off the walls), so a band of FEM inlet nodes lies
   # outside the CG data. DECISION (a stated policy, docs/method.md §5; workflow_scripts/bridge/keys.py):
@@ -181,7 +198,7 @@ regrid:
   outside_policy: nearest_valid  # nearest_valid | zero
   # CG nodes whose solid fraction is below this are masked too (then follow outside_policy). 0 = the
   # paper's rule (only nodes with no particle within D are undefined). Why and when to raise it:
-  # workflow_scripts/bridge/regrid.py (source_mask) and docs/decisions.md.
+  # workflow_scripts/bridge/regrid.py (source_mask) and docs/decisions.md. Coupling velocity only.
   min_solid_fraction: 0.0
 
 # ----------------------------------------------------------------------------------------------

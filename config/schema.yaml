@@ -229,14 +229,18 @@ properties:
       side: {$ref: "#/$defs/length", description: "m, l, side of the CG square centred on the axis at z1; dx = l/(nx+1)"}
       width_over_radius: {$ref: "#/$defs/positive", description: "-, D / r_P (r_P after dem.knobs.size_scale)"}
       turns: {type: integer, minimum: 1, description: "screw turns N averaged at fixed phase (Eq. 11)"}
+      grid: {enum: [eq10, section], default: eq10, description: "eq10 = the paper's nx x ny nodes over the square of side l, l/(n+1) apart, kept a width D off the walls (Eq. 10); section = nx x ny cell-centred nodes over the whole chamber section w x w, up to half a cell from the walls (side is not used; needs wall_correction mirror to measure the walls)"}
+      wall_correction: {enum: [none, mirror], default: none, description: "none = the bare kernel (fields within D of a wall lose the weight beyond it: 1/2 on the wall); mirror = image particles across each flat chamber wall within D, double images at corners (needs grid section)"}
       profile_bin_over_width: {type: number, exclusiveMinimum: 0, maximum: 20, default: 1.0, description: "-, axial bin width for the mean velocity profile versus z (Fig. 9) in units of D"}
 
   regrid:
     type: object
     additionalProperties: false
     properties:
+      coupling: {enum: [flux, velocity], default: flux, description: "what the FEM inlet imposes: flux = v_FEM = <q_z>/rho_in with <q_z> the phase-averaged CG solid volume flux density (the FEM takes in the DEM's solid volume flow); velocity = the CG velocity <p_z>/<rho> at rho_in (Mazor; overfeeds by rho_in/<nu> pointwise)"}
+      transfer: {enum: [conservative, point], default: conservative, description: "flux coupling only: conservative = Keys point values scaled per phase so the FEM's inlet face integral (its own nodal weights) equals the CG's flow through the section; point = Keys values as they are (biased by a few % on coarse FEM inlets). The velocity coupling always uses point values"}
       outside_policy: {enum: [nearest_valid, zero], description: "FEM inlet nodes outside the CG node rectangle and masked CG nodes: nearest_valid = clamp onto the rectangle and fill masked nodes from the nearest defined node; zero = 0 m/s there"}
-      min_solid_fraction: {type: number, minimum: 0, exclusiveMaximum: 1, description: "CG nodes with a solid fraction below this count as masked (a loose free-surface fringe); 0 = only nodes with no particle within D"}
+      min_solid_fraction: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.0, description: "CG nodes with a solid fraction below this count as masked (a loose free-surface fringe); 0 = only nodes with no particle within D. Coupling velocity only (the flux is defined everywhere)"}
 
   fem:
     type: object

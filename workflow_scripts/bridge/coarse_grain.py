@@ -12,6 +12,7 @@ density            (nt, ny, nx)                mass density ρ [kg/m³]
 momentum           (nt, 3, ny, nx)             momentum density p [kg/(m² s)]
 velocity           (nt, 3, ny, nx)             v = p/ρ [m/s], NaN where ``mask``
 solid_fraction     (nt, ny, nx)                Σ V_j φ [-]
+solid_flux         (nt, 3, ny, nx)             solid volume flux density q = Σ V_j v_j φ [m/s]
 mask               (nt, ny, nx) bool           True: no particle within D (undefined)
 n_particles        (nt,)                       particles in the snapshot
 =================  ==========================  ===========================================
@@ -39,10 +40,12 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from workflow_scripts.bridge.cg import (
+    WALL_CORRECTIONS,
     PlaneGrid,
     cg_width,
     coarse_grain,
     kernel_weight_matrix,
+    with_mirror_images,
 )
 from workflow_scripts.bridge.run_record import run_info
 from workflow_scripts.common.atomic import write_npz_atomic
@@ -124,6 +127,11 @@ def coarse_grain_stream(cfg: Mapping, slab, run_json, steady_json) -> tuple[dict
                              f"coarse graining at z1 = {grid.z} m with D = {width:.4g} m needs every particle "
                              f"within [{grid.z - width:.6g}, {grid.z + width:.6g}] m: the DEM ran with another "
                              "D or z1 (rerun it with this config)")
+    wall = cfg["coarse_graining"]["wall_correction"]
+    if wall not in WALL_CORRECTIONS:
+        raise ValueError(f"coarse_graining.wall_correction = {wall!r}: must be one of {WALL_CORRECTIONS}")
+    half = 0.5 * float(cfg["geometry"]["chamber"]["side"])
+    n_images = 0
     nodes = grid.nodes()
     node_tree = cKDTree(nodes)
     nt, (ny, nx) = len(steps), grid.shape
@@ -131,6 +139,7 @@ def coarse_grain_stream(cfg: Mapping, slab, run_json, steady_json) -> tuple[dict
     momentum = np.empty((nt, 3, ny, nx))
     velocity = np.empty((nt, 3, ny, nx))
     solid = np.empty((nt, ny, nx))
+    solid_flux = np.empty((nt, 3, ny, nx))
     mask = np.empty((nt, ny, nx), bool)
     n_particles = np.empty(nt, np.int64)
     r_max_seen = 0.0
@@ -142,12 +151,18 @@ def coarse_grain_stream(cfg: Mapping, slab, run_json, steady_json) -> tuple[dict
         radius = snap["radius"]
         if radius.size:
             r_max_seen = max(r_max_seen, float(radius.max()))
-        weights = kernel_weight_matrix(nodes, snap.positions(), width, node_tree)
-        f = coarse_grain(weights, snap["mass"], snap.velocities(), radius)
+        pos, vel, mass = snap.positions(), snap.velocities(), snap["mass"]
+        if wall == "mirror":
+            n0 = len(mass)
+            pos, vel, mass, radius = with_mirror_images(pos, vel, mass, radius, half, half, width)
+            n_images += len(mass) - n0
+        weights = kernel_weight_matrix(nodes, pos, width, node_tree)
+        f = coarse_grain(weights, mass, vel, radius)
         density[i] = f.density.reshape(ny, nx)
         momentum[i] = f.momentum.T.reshape(3, ny, nx)
         velocity[i] = f.velocity.T.reshape(3, ny, nx)
         solid[i] = f.solid_fraction.reshape(ny, nx)
+        solid_flux[i] = f.solid_flux.T.reshape(3, ny, nx)
         mask[i] = f.mask.reshape(ny, nx)
         n_particles[i] = snap.n_atoms
         done[i] = True
@@ -162,9 +177,11 @@ def coarse_grain_stream(cfg: Mapping, slab, run_json, steady_json) -> tuple[dict
           f"{_time.perf_counter() - t0:.2f} s")
     meta = {
         "grid": grid.metadata(), "cg_width": width, "kernel": "Lucy 3-D (Eq. 7)",
+        "wall_correction": wall, "mirror_images_per_snapshot": n_images / max(nt, 1),
         "eq10": {"max_spacing": max(grid.dx, grid.dy), "D": width,
                  "upper": 0.5 * float(cfg["geometry"]["chamber"]["side"]) - 0.5 * grid.side - r_max_seen,
-                 "r_max_data": r_max_seen},
+                 "r_max_data": r_max_seen,
+                 "upper_applies": grid.layout == "eq10"},   # the section grid reaches the walls by design
         "t_record_start": t_start, "t_record_end": t_end, "period": info.screw_period,
         "rotation_sign": info.rotation_sign, "screw_omega": info.screw_omega,
         "screw_angle_at_phase_zero": info.screw_angle(t_start),   # rad, DEM convention; None if unknown
@@ -175,6 +192,7 @@ def coarse_grain_stream(cfg: Mapping, slab, run_json, steady_json) -> tuple[dict
     }
     arrays = dict(time=info.time_of(steps), step=steps, x=grid.x, y=grid.y, density=density,
                   momentum=momentum, velocity=velocity, solid_fraction=solid, mask=mask,
+                  solid_flux=solid_flux,
                   n_particles=n_particles)
     return arrays, meta
 

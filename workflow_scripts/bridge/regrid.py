@@ -1,4 +1,12 @@
-"""Stage: Keys bicubic regrid of the phase-averaged ⟨v_z⟩ onto the FEM inlet nodes (Eqs. 13-14).
+"""Stage: Keys bicubic regrid of the phase-averaged inlet field onto the FEM inlet nodes (Eqs. 13-14).
+
+What is regridded is ``regrid.coupling`` (docs/inlet_coupling.md):
+
+* ``flux`` (default): v_FEM = ⟨q_z⟩/ρ_in with ⟨q_z⟩ = ⟨Σ_j V_j v_z,j φ⟩ the phase-averaged solid volume
+  flux density, so ρ_in ∫ v_FEM dA = ∫ ⟨q_z⟩ dA: the FEM takes in the solid volume the DEM delivers.
+  Defined everywhere (0 where no particle is within D), so nothing is masked or filled.
+* ``velocity``: the paper's v_FEM = ⟨v_z⟩ = ⟨p_z⟩/⟨ρ⟩ (mass-weighted CG velocity) at ρ_in, which feeds
+  ρ_in/⟨ν⟩ times the DEM flux at every point (overfeeds a loose fringe).
 
 Input ``bridge/cg_phase_average.npz`` (and ``bridge/steady_state.json`` for the DEM throughput).
 The FEM inlet node set is :func:`workflow_scripts.feed.inlet_field.fem_inlet_nodes` (the one definition the
@@ -27,6 +35,7 @@ from workflow_scripts.common.atomic import read_npz, savefig_atomic
 from workflow_scripts.common.entry import run_stage
 from workflow_scripts.feed.inlet_field import (
     fem_inlet_nodes,
+    inlet_face_weights,
     inlet_flow_rate,
     plane_strain_inlet_velocity,
     write_inlet_velocity,
@@ -48,24 +57,104 @@ def source_mask(avg: dict, min_solid_fraction: float) -> np.ndarray:
     return mask
 
 
+COUPLINGS = ("flux", "velocity")
+COUPLING_TEXT = {
+    "flux": "v_FEM = <q_z>/rho_in, <q_z> = phase mean of sum_j V_j v_z,j phi (solid volume flux density); "
+            "rho_in * integral of v_FEM dA = integral of <q_z> dA",
+    "velocity": "v_FEM = <v_z> = <p_z>/<rho> (mass-weighted CG velocity, Mazor Eq. 8/11) at rho_in",
+}
+
+
+def solid_flux_z(avg: dict, cfg: Mapping) -> tuple[np.ndarray, str]:
+    """Phase-averaged axial solid volume flux density ⟨q_z⟩ (n_phases, ny, nx) [m/s] and where it came
+    from: the CG's own ``solid_flux`` or, for an average written before it existed, ⟨p_z⟩/ρ_s (the same
+    number for one particle density ρ_s = dem.particle.density)."""
+    if "solid_flux" in avg:
+        return np.asarray(avg["solid_flux"][:, 2], float), "solid_flux"
+    return np.asarray(avg["momentum"][:, 2], float) / float(cfg["dem"]["particle"]["density"]), "momentum/rho_s"
+
+
+def coupling_source(cfg: Mapping, avg: dict) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The CG field the regrid interpolates, (n_phases, ny, nx) [m/s], its undefined mask and notes."""
+    coupling = cfg["regrid"]["coupling"]
+    if coupling == "velocity":
+        return (avg["velocity"][:, 2], source_mask(avg, float(cfg["regrid"]["min_solid_fraction"])),
+                {})
+    if coupling != "flux":
+        raise ValueError(f"regrid.coupling = {coupling!r}: must be one of {COUPLINGS}")
+    q, origin = solid_flux_z(avg, cfg)
+    rho_in = float(cfg["fem"]["inlet_relative_density"])
+    return q / rho_in, np.zeros(q.shape, bool), {"flux_source": origin}
+
+
+TRANSFERS = ("conservative", "point")
+
+
+def cg_flow_per_phase(values: np.ndarray, meta: Mapping) -> np.ndarray:
+    """Σ_i A_i f_i per phase over the CG cells (midpoint rule, A_i = dx dy) of ``values``
+    (n_phases, ny, nx): with the section grid the integral over the whole chamber section."""
+    g = meta["grid"]
+    return np.asarray(values, float).sum(axis=(-2, -1)) * float(g["dx"]) * float(g["dy"])
+
+
+def conservative_scale(v_nodes: np.ndarray, target: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Per-phase factors s_p with Σ_k a_k s_p v_pk = target_p (the scaled-consistent transfer).
+
+    ``v_nodes`` (n_phases, n_nodes) point-interpolated values, ``target`` (n_phases,) the source
+    integral, ``weights`` (n_nodes,) the face weights a_k. A phase whose interpolated integral is not
+    positive while its target is cannot be scaled and is refused; both zero gives s = 1.
+    """
+    have = np.asarray(v_nodes, float) @ np.asarray(weights, float)
+    target = np.asarray(target, float)
+    bad = ~(have > 0) & (target != 0)
+    if bad.any():
+        p = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"conservative transfer: phase {p} has source flow {target[p]:.4g} but the "
+                         f"interpolated field integrates to {have[p]:.4g} (no positive scale exists); "
+                         "use regrid.transfer = point")
+    return np.where(have > 0, target / np.where(have > 0, have, 1.0), 1.0)
+
+
 def regrid_inlet(cfg: Mapping, avg: dict, meta: dict, steady: Mapping | None = None):
     """(nodes, phase times, v_z (n_phases, n_nodes), period, metadata) for the inlet file."""
     policy = cfg["regrid"]["outside_policy"]
+    coupling = cfg["regrid"]["coupling"]
     dim = int(cfg["fem"]["dimension"])
     nodes = fem_inlet_nodes(cfg)
-    vz_cg = avg["velocity"][:, 2]
-    mask = source_mask(avg, float(cfg["regrid"].get("min_solid_fraction", 0.0)))
+    vz_cg, mask, notes = coupling_source(cfg, avg)
     # plane strain: regrid onto the 3-D inlet grid, then the flow per roll width across x
     # (inlet.plane_strain_inlet_velocity: the 2-D gap then obeys the 3-D mass balance)
     vz, info = regrid(vz_cg, mask, avg["x"], avg["y"], fem_inlet_nodes(cfg, dimension=3), policy)
+    # Conservative transfer (flux coupling; docs/inlet_coupling.md): scale each phase so the face
+    # integral the FEM computes, Σ a_k v_k with its own nodal weights, is the CG's Σ A_i q_i / ρ_in.
+    transfer = cfg["regrid"]["transfer"] if coupling == "flux" else "point"
+    if transfer not in TRANSFERS:
+        raise ValueError(f"regrid.transfer = {transfer!r}: must be one of {TRANSFERS}")
+    transfer_md = {"transfer": transfer}
+    if coupling == "flux":
+        target = cg_flow_per_phase(vz_cg, meta)                  # m³/s of bulk at ρ_in per phase
+        # the FEM that reads the file: 3-D integrates P1 on its face triangles; plane strain takes the
+        # trapezoidal x-integral of this 3-D field (plane_strain_inlet_velocity) and P1 along y,
+        # i.e. the tensor trapezoidal rule
+        rule = "fem" if dim == 3 else "trapezoid"
+        weights = inlet_face_weights(cfg, dimension=3, rule=rule)
+        point_flow = vz @ weights
+        transfer_md.update(transfer_weights=rule,
+                           point_over_cg_flow_range=[float((point_flow / target).min()),
+                                                     float((point_flow / target).max())])
+        if transfer == "conservative":
+            scale = conservative_scale(vz, target, weights)
+            vz = vz * scale[:, None]
+            transfer_md["scale_range"] = [float(scale.min()), float(scale.max())]
     if dim == 2:
         vz = plane_strain_inlet_velocity(vz, cfg)
     period = float(meta["period"])
     solid = avg["solid_fraction"]
     masked = info.pop("masked_source_nodes")
-    md = {"source": "dem", **regrid_metadata(policy), **info,
+    md = {"source": "dem", "coupling": coupling, "coupling_text": COUPLING_TEXT[coupling], **notes,
+          **regrid_metadata(policy), **info, **transfer_md,
           "masked_source_nodes_max": int(max(masked)),
-          "min_solid_fraction": float(cfg["regrid"].get("min_solid_fraction", 0.0)),
+          "min_solid_fraction": float(cfg["regrid"]["min_solid_fraction"]),
           "sparse_source_nodes_max": int((mask & ~np.asarray(avg["mask"], bool)).sum(axis=(1, 2)).max()),
           "phase_sampling": meta.get("phase_sampling"), "turns": meta.get("turns"),
           "t_record_start": meta.get("t_record_start"), "cg_width": meta.get("cg_width"),
@@ -88,9 +177,13 @@ def regrid_inlet(cfg: Mapping, avg: dict, meta: dict, steady: Mapping | None = N
     if dim == 3:
         flow = inlet_flow_rate(nodes, vz, cfg)                       # m³/s of bulk per phase
         md["fem_solid_inflow"] = float(cfg["fem"]["inlet_relative_density"]) * float(flow.mean())
+        # the same with the FEM's own face weights (P1 on its inlet triangles: what FreeFEM integrates)
+        md["fem_solid_inflow_face_p1"] = float(cfg["fem"]["inlet_relative_density"]) * float(
+            (vz @ inlet_face_weights(cfg, dimension=3, rule="fem")).mean())
         md["fem_bulk_inflow_range"] = [float(flow.min()), float(flow.max())]
         if "dem_solid_flow_z1" in md:
             md["fem_over_dem_solid_flow"] = md["fem_solid_inflow"] / md["dem_solid_flow_z1"]
+            md["fem_p1_over_dem_solid_flow"] = md["fem_solid_inflow_face_p1"] / md["dem_solid_flow_z1"]
     return nodes, avg["phase_time"], vz, period, md
 
 
@@ -99,15 +192,17 @@ def plot_fig13(avg: dict, nodes: np.ndarray, vz: np.ndarray, cfg: Mapping, path)
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    mask = source_mask(avg, float(cfg["regrid"].get("min_solid_fraction", 0.0)))
-    cg = np.ma.masked_array(avg["velocity"][0, 2] * 100, mask=mask[0] | ~np.isfinite(avg["velocity"][0, 2]))
+    field, mask, _ = coupling_source(cfg, avg)
+    flux = cfg["regrid"]["coupling"] == "flux"
+    cg = np.ma.masked_array(field[0] * 100, mask=mask[0] | ~np.isfinite(field[0]))
     both = np.concatenate([cg.compressed(), vz[0] * 100])
     lo, hi = float(both.min()), float(both.max())
     if hi - lo < 1e-6 * max(abs(hi), abs(lo), 1e-12):      # a uniform field: show it as one colour
         lo, hi = lo - 0.01 * abs(lo) - 1e-9, hi + 0.01 * abs(hi) + 1e-9
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), dpi=120, layout="constrained")
     im = axes[0].pcolormesh(avg["x"] * 100, avg["y"] * 100, cg, shading="nearest", vmin=lo, vmax=hi)
-    axes[0].set_title("a) CG ⟨v_z⟩, t* = 0 (masked: blank)" if not float(cfg["regrid"].get("min_solid_fraction", 0.0))
+    axes[0].set_title("a) CG ⟨q_z⟩/ρ_in, t* = 0 (flux coupling)" if flux else
+                      "a) CG ⟨v_z⟩, t* = 0 (masked: blank)" if not float(cfg["regrid"]["min_solid_fraction"])
                       else f"a) CG ⟨v_z⟩, t* = 0 (masked or solid fraction < {cfg['regrid']['min_solid_fraction']:g}: blank)",
                       fontsize=10)
     if int(cfg["fem"]["dimension"]) == 3:
