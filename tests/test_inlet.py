@@ -43,13 +43,17 @@ def test_file_round_trip_and_refusals(tmp_path, cfg):
 
 
 def test_analytic_feed_keeps_flow_rate_constant_while_the_lobe_rotates(cfg):
-    # The lobe term integrates to zero over the square (odd in x and y at every phase), so the
-    # flow rate equals U * w^2 at every phase to quadrature round-off; the peak moves with t*.
+    # The lobe term integrates to zero over the square (odd in x and y at every phase), so with the
+    # symmetric trapezoidal rule the flow rate equals U * w^2 at every phase to round-off; the peak
+    # moves with t*. The FEM's own P1 face weights follow the mesh's alternating diagonals, which are
+    # not mirror-symmetric cell by cell: there the lobe leaves a residue of O(h^2) curvature terms,
+    # 1.1e-6 of the flow on this inlet (bounded here by 1e-5).
     nodes = inlet.fem_inlet_nodes(cfg, dimension=3)
     times, vz = inlet.analytic_feed(nodes, 0.01, 0.5, 1.25, 8, 0.0195)
-    q = inlet.inlet_flow_rate(nodes, vz, cfg, dimension=3)
     w = cfg["geometry"]["chamber"]["side"]
-    np.testing.assert_allclose(q, 0.01 * w * w, rtol=1e-9)
+    np.testing.assert_allclose(inlet.inlet_flow_rate(nodes, vz, cfg, dimension=3, rule="trapezoid"), 0.01 * w * w,
+                               rtol=1e-9)
+    np.testing.assert_allclose(inlet.inlet_flow_rate(nodes, vz, cfg, dimension=3), 0.01 * w * w, rtol=1e-5)
     peaks = np.arctan2(nodes[np.argmax(vz, axis=1), 1], nodes[np.argmax(vz, axis=1), 0])
     assert np.ptp(np.unwrap(peaks)) > np.pi  # the maximum travels around the axis
 
@@ -73,7 +77,7 @@ def test_plane_strain_inlet_carries_the_3d_flow_per_roll_width(cfg):
     v2 = inlet.plane_strain_inlet_velocity(vz, cfg)
     ny = cfg["fem"]["mesh"]["inlet_ny"]
     assert v2.shape == (8, ny)
-    q3 = inlet.inlet_flow_rate(nodes3, vz, cfg, dimension=3)
+    q3 = inlet.inlet_flow_rate(nodes3, vz, cfg, dimension=3, rule="trapezoid")
     q2 = inlet.inlet_flow_rate(inlet.fem_inlet_nodes(cfg, dimension=2), v2, cfg, dimension=2)
     np.testing.assert_allclose(q2 * cfg["geometry"]["rolls"]["width"], q3, rtol=1e-12)
     # a uniform 3-D field becomes U W / w_R: the chamber taper concentrates the flow

@@ -198,9 +198,9 @@ def test_flux_coupling_feeds_the_dem_flow_at_every_inlet_resolution(fixture_aver
         c, (nodes, times, vz, period, md) = _regrid(cfg, avg, meta, steady, fem={"mesh": {"inlet_nx": nx, "inlet_ny": ny}})
         fem = rho_in * vz @ inlet_face_weights(c, rule="fem")
         np.testing.assert_allclose(fem, cg_flow, rtol=1e-10)
-        means.append(md["fem_p1_over_dem_solid_flow"])
+        means.append(md["fem_over_dem_solid_flow"])
         _, (*_, mdp) = _regrid(c, avg, meta, steady, regrid={"transfer": "point"})
-        point.append(mdp["fem_p1_over_dem_solid_flow"])
+        point.append(mdp["fem_over_dem_solid_flow"])
     assert np.ptp(means) < 0.005 * np.mean(means)
     assert abs(means[0] - 1.0) < 0.02, means
     assert max(abs(p - 1.0) for p in point) > 0.05, point        # what the transfer corrects
@@ -218,7 +218,7 @@ def test_velocity_coupling_is_the_keys_velocity_and_overfeeds(fixture_averages):
     assert md["coupling"] == "velocity" and md["transfer"] == "point" and "scale_range" not in md
     assert md["fem_over_dem_solid_flow"] > 1.3
     _, (*_, mdf) = _regrid(cfg, avg, meta, steady)
-    assert abs(mdf["fem_p1_over_dem_solid_flow"] - 1.0) < 0.03        # Eq. 10 grid: the CG square misses 1 %
+    assert abs(mdf["fem_over_dem_solid_flow"] - 1.0) < 0.03        # Eq. 10 grid: the CG square misses 1 %
 
 
 def test_cg_flux_against_the_dem_throughput_with_the_section_grid(fixture_averages):

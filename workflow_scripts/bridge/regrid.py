@@ -177,13 +177,12 @@ def regrid_inlet(cfg: Mapping, avg: dict, meta: dict, steady: Mapping | None = N
     if dim == 3:
         flow = inlet_flow_rate(nodes, vz, cfg)                       # m³/s of bulk per phase
         md["fem_solid_inflow"] = float(cfg["fem"]["inlet_relative_density"]) * float(flow.mean())
-        # the same with the FEM's own face weights (P1 on its inlet triangles: what FreeFEM integrates)
-        md["fem_solid_inflow_face_p1"] = float(cfg["fem"]["inlet_relative_density"]) * float(
-            (vz @ inlet_face_weights(cfg, dimension=3, rule="fem")).mean())
+        # the tensor trapezoidal rule for comparison (the FEM's own P1 face weights are the record)
+        md["fem_solid_inflow_trapezoid"] = float(cfg["fem"]["inlet_relative_density"]) * float(
+            inlet_flow_rate(nodes, vz, cfg, rule="trapezoid").mean())
         md["fem_bulk_inflow_range"] = [float(flow.min()), float(flow.max())]
         if "dem_solid_flow_z1" in md:
             md["fem_over_dem_solid_flow"] = md["fem_solid_inflow"] / md["dem_solid_flow_z1"]
-            md["fem_p1_over_dem_solid_flow"] = md["fem_solid_inflow_face_p1"] / md["dem_solid_flow_z1"]
     return nodes, avg["phase_time"], vz, period, md
 
 

@@ -109,22 +109,20 @@ def inlet_face_weights(cfg: Mapping, dimension: int | None = None, rule: str = "
     return a.ravel()
 
 
-def inlet_flow_rate(nodes: np.ndarray, vz: np.ndarray, cfg: Mapping, dimension: int | None = None) -> np.ndarray:
+def inlet_flow_rate(nodes: np.ndarray, vz: np.ndarray, cfg: Mapping, dimension: int | None = None,
+                    rule: str = "fem") -> np.ndarray:
     """Volumetric inflow ∫ v_z dA per phase [m^3/s] (3-D) or [m^2/s] per width (2-D).
 
-    Trapezoidal rule on the structured node grid; ``vz`` is (n_phases, n_nodes).
+    ``vz`` is (n_phases, n_nodes) on ``nodes`` (:func:`fem_inlet_nodes`, checked against the config).
+    ``rule`` "fem" (default) is the integral the FEM itself computes of its nodal inlet field (P1 on
+    its inlet face: :func:`inlet_face_weights`), so the a-priori mass balance and the bridge's
+    records state the inflow FreeFEM receives; "trapezoid" is the tensor trapezoidal rule. In plane
+    strain both are the trapezoidal rule along y.
     """
     dim = int(cfg["fem"]["dimension"] if dimension is None else dimension)
-    vz = np.atleast_2d(vz)
-    ny = int(cfg["fem"]["mesh"]["inlet_ny"])
-    y = nodes[:ny * (1 if dim == 2 else int(cfg["fem"]["mesh"]["inlet_nx"])), 1]
-    if dim == 2:
-        return np.trapezoid(vz, y, axis=1)
-    nx = int(cfg["fem"]["mesh"]["inlet_nx"])
-    grid = vz.reshape(vz.shape[0], ny, nx)
-    xs = nodes[:nx, 0]
-    ys = nodes[::nx, 1]
-    return np.trapezoid(np.trapezoid(grid, xs, axis=2), ys, axis=1)
+    vz = np.atleast_2d(np.asarray(vz, float))
+    require_config_inlet_nodes(cfg, nodes, "inlet_flow_rate", dimension=dim)
+    return vz @ inlet_face_weights(cfg, dimension=dim, rule=rule)
 
 
 def plane_strain_inlet_velocity(vz3d: np.ndarray, cfg: Mapping) -> np.ndarray:
