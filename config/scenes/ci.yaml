@@ -50,9 +50,13 @@ dem:
   profile_every: 2
   restart_every: 20
   guards: {max_overlap_ratio: 0.12}   # E = 8e6 Pa: max overlap/r_min typically 3 %, single-contact spikes to 8.5 %
-# Eq. 10 with D = 2.5 r_P = 5 mm and r_max = 2.2 mm needs l/2 < w/2 - D - r_max = 2.28 cm; the
-# record holds one screw turn.
-coarse_graining: {side: 0.045, turns: 1}
+# The record holds one screw turn.
+# DECISION (mass-consistent inlet): the CG nodes cover the whole chamber section, cell-centred, with
+# mirror particles at the walls, instead of the paper's Eq. 10 square a width D inside them: the Eq. 10
+# square misses the wall band, whose FEM inlet nodes then take extrapolated values (measured on the ci
+# DEM feed: CG flux through z1 0.990 of the DEM's plane throughput with Eq. 10, 1.004 with the full
+# section; docs/inlet_coupling.md). 39 x 25 nodes over 6 cm: 1.5 x 2.4 mm < D = 5 mm.
+coarse_graining: {grid: section, wall_correction: mirror, turns: 1}
 # ---- Steady state. The ci DEM records one turn from t = 0.40 s and ends at 1.65 s, too short for
 # the base rules (3-turn reference window, whole multiples of T_S). ci tests the plumbing, not the
 # physics: a 1-turn reference window, half-turn centred smoothing, a quarter turn hold, t* = 0 at the

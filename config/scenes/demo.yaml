@@ -58,8 +58,13 @@ dem:
   # typically 3 %; single contacts jam between flight and casing: a 6.25 s run reached 0.157 at 5.4 s
   # (one contact growing over 0.1 s, no lost particles), so demo allows 0.25 (a blow-up goes far beyond)
   guards: {max_overlap_ratio: 0.25}
-# Eq. 10 with D = 5 mm and r_max = 2.2 mm needs l < 4.56 cm; the DEM records 4 turns.
+# The DEM records 4 turns.
 # Recording starts on the next whole T_S after the steady time (docs/method.md §3). The DEM records
 # [1.25, 6.25] s; averaging 3 turns needs steady by 2.5 s. Measured with the rolls at 40 rpm (paper
 # rules, tolerance 0.10): steady at 1.88 s, S <= 0.10 over the last hold, recording [2.5, 6.25] s.
-coarse_graining: {side: 0.045, turns: 3}
+# DECISION (mass-consistent inlet): the CG nodes cover the whole chamber section, cell-centred, with
+# mirror particles at the walls, instead of the paper's Eq. 10 square a width D inside them: the Eq. 10
+# square misses the wall band, whose FEM inlet nodes then take extrapolated values (measured on the ci
+# DEM feed: CG flux through z1 0.990 of the DEM's plane throughput with Eq. 10, 1.004 with the full
+# section; docs/inlet_coupling.md). 39 x 25 nodes over 6 cm: 1.5 x 2.4 mm < D = 5 mm.
+coarse_graining: {grid: section, wall_correction: mirror, turns: 3}
