@@ -35,26 +35,61 @@ def test_material_file_documents_every_function(mat):
     assert mat.alpha == pytest.approx(0.01)                       # Mazor 2018, §2.4.3
 
 
-def test_fits_reproduce_the_tables_within_their_stated_residual(mat):
-    """The residual written next to each function is the true max relative misfit of the tables."""
-    raw = _raw()
+def _table_pairs():
+    """(relative density, tabulated value) of each fitted function, in the units of the material."""
     tab = pd.read_csv(FIXTURES / "dpc.csv")
     cap = pd.read_csv(FIXTURES / "cap.csv")
     el = pd.read_csv(FIXTURES / "elastic.csv")
     cap["rho"] = 0.3 * np.exp(cap["volumetric_plastic_strain"])
-    pairs = {"cohesion": (tab["rho"], tab["cohesion_MPa"] * 1e6),
-             "friction_angle": (tab["rho"], np.radians(tab["friction_angle_deg"])),
-             "cap_eccentricity": (tab["rho"], tab["cap_eccentricity"]),
-             "hydrostatic_yield": (cap["rho"], cap["hydrostatic_yield_MPa"] * 1e6),
-             "youngs_modulus": (el["rho"], el["youngs_modulus_MPa"] * 1e6),
-             "poisson_ratio": (el["rho"], el["poisson_ratio"])}
-    for key, (r, v) in pairs.items():
-        m = (r >= mat.rho_min - 1e-6) & (r <= mat.rho_max + 1e-6)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            err = np.max(np.abs(getattr(mat, key)(r[m]) - v[m]) / np.abs(v[m]))
+    return {"cohesion": (tab["rho"], tab["cohesion_MPa"] * 1e6),
+            "friction_angle": (tab["rho"], np.radians(tab["friction_angle_deg"])),
+            "cap_eccentricity": (tab["rho"], tab["cap_eccentricity"]),
+            "hydrostatic_yield": (cap["rho"], cap["hydrostatic_yield_MPa"] * 1e6),
+            "youngs_modulus": (el["rho"], el["youngs_modulus_MPa"] * 1e6),
+            "poisson_ratio": (el["rho"], el["poisson_ratio"])}
+
+
+def _relative_misfit(mat, key):
+    """Largest |fit - table| / |table| over the tabulated points inside the valid density range."""
+    r, v = _table_pairs()[key]
+    m = (r >= mat.rho_min - 1e-6) & (r <= mat.rho_max + 1e-6)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return float(np.max(np.abs(getattr(mat, key)(r[m]) - v[m]) / np.abs(v[m])))
+
+
+def test_stated_residual_is_the_true_misfit(mat):
+    """The residual written next to each function is the true max relative misfit of the tables
+    (a documentation check: it says nothing about whether the fit is good enough)."""
+    raw = _raw()
+    for key in dpc.FUNCTION_KEYS:
         # the stated residual is rounded to 4 decimals
-        assert err == pytest.approx(raw["functions"][key]["fit_max_relative_residual"], abs=6e-5), key
+        assert _relative_misfit(mat, key) == pytest.approx(raw["functions"][key]["fit_max_relative_residual"],
+                                                           abs=6e-5), key
+
+
+# Stated tolerance for a fitted material function: within 10 % of every tabulated point of its
+# table in the valid density range. The tables carry no uncertainty of their own (one published
+# calibration; three tables have only 8 points in the range, too few to estimate a scatter beyond
+# the fit), so the bound is a physical tolerance fixed independently of the fits: a 10 % change of a
+# strength or stiffness is a different material, not a round-off of this one. For the cap hardening
+# p_b(rho) it corresponds to a shift of 0.01-0.02 in relative density at a given pressure
+# (d ln p_b / d rho = 5.6-19 between the tabulated points of rho 0.3-0.93).
+FIT_TOLERANCE = 0.10
+
+POOR_FITS = {
+    "cohesion": "the 4-coefficient exp-polynomial cannot follow the table's 27-fold rise of d between "
+                "rho 0.3 and 0.4 and its flattening to 0.5: misfit 48 % at rho 0.5 and 44 % at 0.4; needs "
+                "another functional form (or piecewise interpolation) in workflow_scripts/materials/calibrate.py",
+    "cap_eccentricity": "the quadratic cannot follow the table's jump of R from 0.312 (rho 0.4) to 0.586 (0.5): "
+                        "misfit 23 % at rho 0.4 and 15 % at 0.5; needs another functional form",
+}
+
+
+@pytest.mark.parametrize("key", [pytest.param(k, marks=pytest.mark.xfail(strict=True, reason=POOR_FITS[k]))
+                                 if k in POOR_FITS else k for k in dpc.FUNCTION_KEYS])
+def test_fit_reproduces_its_table_within_the_stated_tolerance(mat, key):
+    assert _relative_misfit(mat, key) <= FIT_TOLERANCE, key
 
 
 def test_cap_origin_satisfies_the_hardening_relation(mat):
