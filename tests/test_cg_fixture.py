@@ -19,7 +19,16 @@ from workflow_scripts.common.config import load_config
 from workflow_scripts.feed.inlet_field import fem_inlet_nodes, read_inlet_velocity
 
 FIXTURE = Path(__file__).resolve().parent / "fixtures" / "dem_ci"
-pytestmark = pytest.mark.skipif(not (FIXTURE / "run.json").exists(), reason="DEM fixture not present")
+FIXTURE_FILES = ("run.json", "counts.csv", "throughput.csv", "slab", "profile")
+
+
+@pytest.fixture(autouse=True, scope="module")
+def committed_fixture():
+    """The fixture is committed with the repository: missing, every test here fails (never skips)."""
+    missing = [name for name in FIXTURE_FILES if not (FIXTURE / name).exists()]
+    if missing or not any((FIXTURE / "slab").glob("slab.*.dump")):
+        pytest.fail(f"committed DEM fixture {FIXTURE} is incomplete (missing: {', '.join(missing) or 'slab dumps'}); "
+                    "regenerate: python tests/regenerate_dem_fixture.py", pytrace=False)
 
 
 @pytest.fixture(scope="module")

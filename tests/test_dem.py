@@ -447,8 +447,11 @@ def test_dem_rule_via_snakemake(tmp_path):
 FIXTURE = REPO_ROOT / "tests" / "fixtures" / "dem_ci"
 
 
-@pytest.mark.skipif(not (FIXTURE / "run.json").exists(), reason="DEM fixture not present")
 def test_committed_fixture_keeps_the_contract():
+    # committed with the repository: a missing fixture is a broken checkout, a failure (not a skip)
+    for name in ("run.json", "counts.csv", "throughput.csv", "slab", "profile"):
+        assert (FIXTURE / name).exists(), f"committed DEM fixture {FIXTURE / name} is missing " \
+                                         "(regenerate: python tests/regenerate_dem_fixture.py)"
     size = sum(f.stat().st_size for f in FIXTURE.rglob("*") if f.is_file())
     assert size < 2_000_000
     info = json.loads((FIXTURE / "run.json").read_text())
