@@ -36,12 +36,23 @@ def _profile_at_mid_width(profile: pd.DataFrame) -> pd.DataFrame:
     return profile[profile["x"] == xs[np.argmin(np.abs(xs))]]
 
 
-def plot_roll_profile(profile: pd.DataFrame, summary: dict, path: Path) -> None:
+def _pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def _save(fig, path: Path) -> None:
+    savefig_atomic(fig, path, dpi=120)
+    _pyplot().close(fig)
+
+
+def roll_profile_figure(profile: pd.DataFrame, summary: dict):
+    """The roll-profile Figure (two panels: pressure, shear [MPa] against roll angle [deg])."""
+    plt = _pyplot()
     prof = _profile_at_mid_width(profile)
     last = prof[prof["time"] == prof["time"].max()]
     fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True, constrained_layout=True)
@@ -64,16 +75,17 @@ def plot_roll_profile(profile: pd.DataFrame, summary: dict, path: Path) -> None:
     axes[0].legend(fontsize=8)
     axes[0].set_title(f"Roll surface stresses at t = {last['time'].max():.3g} s "
                       f"(peak {summary.get('peak_pressure_Pa', float('nan')) / 1e6:.3g} MPa)")
-    savefig_atomic(fig, path, dpi=120)
-    plt.close(fig)
+    return fig
 
 
-def plot_gap_history(gap: pd.DataFrame, mass: pd.DataFrame, summary: dict, path: Path) -> None:
-    import matplotlib
+def plot_roll_profile(profile: pd.DataFrame, summary: dict, path: Path) -> None:
+    _save(roll_profile_figure(profile, summary), path)
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
+def gap_history_figure(gap: pd.DataFrame, mass: pd.DataFrame, summary: dict):
+    """The gap-history Figure (gap density, gap pressure [MPa], mass flux against time; in 3-D a
+    fourth panel with the last slice across the width)."""
+    plt = _pyplot()
     per_time = gap.groupby("time", sort=True)[["rho", "p_top", "p_bottom"]].mean().reset_index()
     across = gap["x"].nunique() > 1
     marker = "o" if len(per_time) == 1 else None
@@ -110,22 +122,21 @@ def plot_gap_history(gap: pd.DataFrame, mass: pd.DataFrame, summary: dict, path:
         top_m = float(mass[["mass_in", "mass_out"]].to_numpy().max())
         axes[1].set_ylim(0, 1.15 * top_p if top_p > 0 else 1.0)
         axes[2].set_ylim(0, 1.15 * top_m if top_m > 0 else 1.0)
-    savefig_atomic(fig, path, dpi=120)
-    plt.close(fig)
+    return fig
+
+
+def plot_gap_history(gap: pd.DataFrame, mass: pd.DataFrame, summary: dict, path: Path) -> None:
+    _save(gap_history_figure(gap, mass, summary), path)
 
 
 PHASE_COLOURS = {"spinup": "tab:blue", "settle": "tab:orange", "transient": "tab:green", "record": "tab:red"}
 
 
-def plot_solver_history(history: pd.DataFrame, summary: dict, path: Path) -> None:
+def solver_history_figure(history: pd.DataFrame, summary: dict):
     """Convergence record against the step number, coloured by phase: gap density (with the
     a-priori balance), relative mass imbalance |in - out| / in (log) and Picard maps per step.
     The steady-mode record is the spun-up state again (step 0), so it is drawn at the end."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     h = history.reset_index(drop=True)
     n = np.arange(1, len(h) + 1)   # running step number over all phases
     imbalance = (h["mass_in"] - h["mass_out"]).abs() / h["mass_in"].abs().clip(lower=1e-300)
@@ -151,15 +162,20 @@ def plot_solver_history(history: pd.DataFrame, summary: dict, path: Path) -> Non
     axes[0].set_title(f"FEM convergence record ({int(summary.get('dimension', 0))}-D, "
                       f"{int(summary.get('spinup_steps', 0))} spin-up steps, "
                       f"{int(summary.get('transient_periods', 0))} transient periods)", fontsize=10)
-    savefig_atomic(fig, path, dpi=120)
-    plt.close(fig)
+    return fig
 
 
-def plot_fem(fem_dir: str | Path, out_dir: str | Path | None = None) -> list[Path]:
-    """The three figures from the tables in ``fem_dir`` -> PNG paths (in ``out_dir``, default fem_dir)."""
+def plot_solver_history(history: pd.DataFrame, summary: dict, path: Path) -> None:
+    _save(solver_history_figure(history, summary), path)
+
+
+FIGURE_NAMES = ("roll_profile", "gap_history", "solver_history")
+
+
+def fem_figures(fem_dir: str | Path) -> dict:
+    """{name: matplotlib Figure} of the three figures drawn from the tables in ``fem_dir`` (the
+    caller closes them); a table with no rows is refused by name."""
     fem_dir = Path(fem_dir)
-    out_dir = Path(out_dir) if out_dir else fem_dir
-    out_dir.mkdir(parents=True, exist_ok=True)
     summary = json.loads((fem_dir / "summary.json").read_text())
     profile = pd.read_csv(fem_dir / "roll_profile.csv")
     gap = pd.read_csv(fem_dir / "gap.csv")
@@ -169,10 +185,21 @@ def plot_fem(fem_dir: str | Path, out_dir: str | Path | None = None) -> list[Pat
                      ("solver_history.csv", history)):
         if df.empty:
             raise ValueError(f"{fem_dir / name}: no rows to plot")
-    paths = [out_dir / "roll_profile.png", out_dir / "gap_history.png", out_dir / "solver_history.png"]
-    plot_roll_profile(profile, summary, paths[0])
-    plot_gap_history(gap, mass, summary, paths[1])
-    plot_solver_history(history, summary, paths[2])
+    return {"roll_profile": roll_profile_figure(profile, summary),
+            "gap_history": gap_history_figure(gap, mass, summary),
+            "solver_history": solver_history_figure(history, summary)}
+
+
+def plot_fem(fem_dir: str | Path, out_dir: str | Path | None = None) -> list[Path]:
+    """The three figures from the tables in ``fem_dir`` -> PNG paths (in ``out_dir``, default fem_dir)."""
+    fem_dir = Path(fem_dir)
+    out_dir = Path(out_dir) if out_dir else fem_dir
+    figures = fem_figures(fem_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name in FIGURE_NAMES:
+        paths.append(out_dir / f"{name}.png")
+        _save(figures[name], paths[-1])
     return paths
 
 
