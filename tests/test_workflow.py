@@ -4,7 +4,7 @@ import json
 import numpy as np
 import pytest
 import yaml
-from rule_harness import REPO, dry_run, run_rule, run_snakemake
+from rule_harness import REPO, dry_run, planned_jobs, run_rule, run_snakemake
 
 from workflow_scripts.feed.inlet_field import read_inlet_velocity
 
@@ -22,16 +22,35 @@ def test_bad_config_stops_before_any_job(tmp_path):
     assert not (tmp_path / "results").exists()          # nothing ran
 
 
-@pytest.mark.parametrize("scene", ["ci", "demo", "uniform-feed", "analytical"])
+BRIDGE = {"bridge_steady_state", "bridge_coarse_grain", "bridge_profile", "bridge_phase_average", "bridge_regrid"}
+FEM_CHAIN = {"geometry_fem", "feed_inlet", "fem_mass_balance", "fem_solve", "fem_plots", "ribbon_assemble"}
+# scene -> (rules the default target must plan, rules it must not plan); docs/method.md §8: the
+# feed source decides whether the DEM chain runs, compaction.model whether the FEM runs
+PLANS = {
+    "ci": ({"provenance_record", "geometry_dem", "dem_run"} | BRIDGE | FEM_CHAIN, {"johanson_crosscheck"}),
+    "demo": ({"provenance_record", "geometry_dem", "dem_run"} | BRIDGE | FEM_CHAIN, {"johanson_crosscheck"}),
+    "uniform-feed": ({"provenance_record", "johanson_model", "johanson_crosscheck"} | FEM_CHAIN,
+                     {"dem_run", "geometry_dem"} | BRIDGE),
+    "analytical": ({"provenance_record", "johanson_model", "johanson_plots"},
+                   {"dem_run", "geometry_dem", "geometry_fem", "feed_inlet", "fem_mass_balance", "fem_solve",
+                    "fem_plots", "ribbon_assemble", "materials_die_freefem"} | BRIDGE),
+}
+
+
+@pytest.mark.parametrize("scene", sorted(PLANS))
 def test_dry_run_plans_the_scene(tmp_path, scene):
-    if not (REPO / "config" / "scenes" / f"{scene}.yaml").exists():
-        pytest.skip(f"scene {scene} not present")
+    # the scene files are committed: a missing one is a failure, not a skip
+    assert (REPO / "config" / "scenes" / f"{scene}.yaml").is_file(), f"scene {scene} missing"
     proc = dry_run(tmp_path, scene=scene)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    out = proc.stdout + proc.stderr
-    assert "provenance" in out
-    if scene in ("uniform-feed", "analytical"):
-        assert "dem_" not in out and "liggghts" not in out.lower()   # no DEM without a DEM feed
+    jobs = planned_jobs(proc.stdout + proc.stderr)
+    assert jobs, f"no job plan printed:\n{proc.stdout[-2000:]}"
+    must, must_not = PLANS[scene]
+    assert must <= set(jobs), f"{scene}: not planned: {sorted(must - set(jobs))}"
+    assert not must_not & set(jobs), f"{scene}: planned but must not be: {sorted(must_not & set(jobs))}"
+    # one scene is one run: every rule once (the default target 'all' included)
+    assert all(n == 1 for n in jobs.values()), jobs
+    assert not (tmp_path / "results").exists()                     # a dry run writes nothing
 
 
 def test_uniform_feed_rule_writes_the_inlet_contract(tmp_path):
