@@ -84,3 +84,7 @@ def test_report_collects_the_figures_with_captions_rendered_from_the_config(tmp_
     for figure in ("pressure_profile.png", "nip_angle.png", "ribbon_density.png"):
         assert figure in html
     assert "Johanson (1965) roll pressure versus roll angle" in html
+    # docutils problems show in the report as red system messages (tests/test_report.py renders the
+    # captions of every scene, including the FEM ones this scene has no outputs for)
+    for marker in ("System Message", "ERROR/3", "WARNING/2", "SEVERE/4"):
+        assert marker not in html, marker
