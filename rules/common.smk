@@ -80,3 +80,14 @@ def fem_material_path():
     """The material file named by fem.material (absolute, or relative to the repository)."""
     path = Path(config["fem"]["material"])
     return str(path if path.is_absolute() else REPO / path)
+
+
+onstart:
+    # after the plan, before the first job (never in a dry run): tools and results folder
+    from workflow_scripts.common.preflight import PreflightError, check as preflight_check
+
+    try:
+        preflight_check([job.rule.name for job in workflow.dag.needrun_jobs()], config, RESULTS)
+    except PreflightError as _exc:
+        sys.stderr.write(f"{_exc}\nrollsim: refused before any job ran.\n")
+        sys.exit(1)

@@ -30,7 +30,8 @@ class ConfigProblem:
     rule: str
 
     def __str__(self) -> str:
-        return f"{self.key} = {self.value!r}: {self.rule}"
+        # one line per problem, even when the rule quotes a multi-line parser message
+        return " ".join(f"{self.key} = {self.value!r}: {self.rule}".split())
 
 
 class ConfigError(ValueError):
@@ -304,6 +305,8 @@ def check_feed_and_fem(cfg: Mapping) -> list[ConfigProblem]:
             out.append(ConfigProblem("feed.file", f.get("file"), "required when feed.source = file"))
         elif not resolve_repo_path(f["file"]).is_file():
             out.append(ConfigProblem("feed.file", f["file"], "file does not exist"))
+        else:
+            out += check_feed_file(cfg)
     mat = cfg["fem"].get("material")
     if mat is not None and not resolve_repo_path(mat).is_file():
         out.append(ConfigProblem("fem.material", mat, "material file does not exist"))
@@ -312,6 +315,20 @@ def check_feed_and_fem(cfg: Mapping) -> list[ConfigProblem]:
     if not edge < half_width:
         out.append(ConfigProblem("ribbon.edge_offset", edge, f"must be < half the roll width ({half_width} m)"))
     return out
+
+
+def check_feed_file(cfg: Mapping) -> list[ConfigProblem]:
+    """feed.source = file: the inlet file must read as an inlet-velocity file (shape, finite
+    numbers, phase times) on this config's FEM inlet nodes, before any job reads it."""
+    from workflow_scripts.feed.inlet_field import read_inlet_velocity, require_config_inlet_nodes
+
+    name = cfg["feed"]["file"]
+    try:
+        nodes, _, _, _ = read_inlet_velocity(resolve_repo_path(name))
+        require_config_inlet_nodes(cfg, nodes, str(resolve_repo_path(name)))
+    except (OSError, ValueError) as exc:
+        return [ConfigProblem("feed.file", name, f"inlet file refused: {exc}")]
+    return []
 
 
 def check_fem_plane_strain(cfg: Mapping) -> list[ConfigProblem]:
@@ -436,6 +453,21 @@ CHECKS: list[Callable[[Mapping], list[ConfigProblem]]] = [
 
 
 # ------------------------------------------------------------------------------------ the driver
+def _non_finite_problems(node: Any, key: str = "") -> list[ConfigProblem]:
+    """Every NaN or infinite number in the config tree (YAML .nan, .inf): JSON Schema bounds do not
+    catch NaN (every comparison with it is false) and later rules would fail inside arithmetic."""
+    out: list[ConfigProblem] = []
+    if isinstance(node, Mapping):
+        for k, v in node.items():
+            out += _non_finite_problems(v, f"{key}.{k}" if key else str(k))
+    elif isinstance(node, (list, tuple)):
+        for i, v in enumerate(node):
+            out += _non_finite_problems(v, f"{key}[{i}]")
+    elif isinstance(node, float) and not math.isfinite(node):
+        out.append(ConfigProblem(key or "<top level>", node, "must be a finite number (YAML .nan and .inf are refused)"))
+    return out
+
+
 def _schema_problems(cfg: Mapping, schema_path: Path) -> list[ConfigProblem]:
     """All JSON-Schema violations as one-line problems (key path, value, broken constraint)."""
     import jsonschema
@@ -465,7 +497,8 @@ def validate_config(cfg: Mapping, schema_path: str | Path = SCHEMA, fill_default
     """Validated copy of ``cfg`` with schema defaults filled; raise ConfigError listing every problem."""
     cfg = copy.deepcopy(dict(cfg))
     schema_path = Path(schema_path)
-    problems = _schema_problems(cfg, schema_path)
+    problems = _non_finite_problems(cfg)
+    problems += [p for p in _schema_problems(cfg, schema_path) if p.key not in {q.key for q in problems}]
     if problems:
         raise ConfigError(problems)
     if fill_defaults:
@@ -478,6 +511,9 @@ def validate_config(cfg: Mapping, schema_path: str | Path = SCHEMA, fill_default
             problems += check(cfg)
         except KeyError as exc:  # a required key the schema allowed to be absent
             problems.append(ConfigProblem(str(exc.args[0]), None, "missing (needed by a cross-field rule)"))
+        except (TypeError, ValueError, ArithmeticError) as exc:  # never a traceback for a config
+            problems.append(ConfigProblem(check.__name__.removeprefix("check_"), None,
+                                          f"cross-field rule could not be evaluated: {type(exc).__name__}: {exc}"))
     if problems:
         raise ConfigError(problems)
     return cfg

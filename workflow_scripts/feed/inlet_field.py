@@ -25,6 +25,7 @@ compaction in the inlet corners). Metadata goes to a JSON sidecar ``inlet_veloci
 """
 
 import json
+import math
 import os
 from pathlib import Path
 from typing import Mapping
@@ -176,20 +177,38 @@ def write_inlet_velocity(path: str | Path, nodes: np.ndarray, times: np.ndarray,
 
 
 def read_inlet_velocity(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """Read an inlet-velocity file -> (nodes (n,2), times (m,), vz (m,n), period)."""
-    tokens = Path(path).read_text().split()
+    """Read an inlet-velocity file -> (nodes (n,2), times (m,), vz (m,n), period).
+
+    Refused with a ValueError naming the file: a header that is not ``n_phases n_nodes period``
+    (counts >= 1, period > 0), a number count that does not match the header (truncated or
+    malformed), a NaN or infinite value, phase times outside [0, period) or not increasing.
+    """
+    try:
+        tokens = Path(path).read_text().split()
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not an inlet-velocity file (not text)") from None
     try:
         n_phases, n_nodes, period = int(tokens[0]), int(tokens[1]), float(tokens[2])
+        if n_phases < 1 or n_nodes < 1 or not (math.isfinite(period) and period > 0):
+            raise ValueError(f"header '{' '.join(tokens[:3])}': need n_phases >= 1, n_nodes >= 1, period > 0 s")
         expected = 3 + 2 * n_nodes + n_phases * (1 + n_nodes)
         if len(tokens) != expected:
-            raise ValueError(f"{path}: {len(tokens)} numbers, expected {expected} for "
+            raise ValueError(f"{len(tokens)} numbers, expected {expected} for "
                              f"{n_phases} phases x {n_nodes} nodes (truncated or malformed)")
         data = np.asarray(tokens[3:], float)
     except (IndexError, ValueError) as exc:
-        raise ValueError(f"{path}: not an inlet-velocity file ({exc})") from exc
+        raise ValueError(f"{path}: not an inlet-velocity file ({exc})") from None
+    if not np.all(np.isfinite(data)):
+        k = int(np.flatnonzero(~np.isfinite(data))[0])
+        where = (f"node {k // 2} coordinates" if k < 2 * n_nodes else
+                 f"phase {(k - 2 * n_nodes) // (1 + n_nodes)}")
+        raise ValueError(f"{path}: {int(np.count_nonzero(~np.isfinite(data)))} NaN/inf values (first in {where})")
     nodes = data[:2 * n_nodes].reshape(n_nodes, 2)
     blocks = data[2 * n_nodes:].reshape(n_phases, 1 + n_nodes)
-    return nodes, blocks[:, 0].copy(), blocks[:, 1:].copy(), period
+    times = blocks[:, 0].copy()
+    if np.any(times < 0) or np.any(times >= period) or np.any(np.diff(times) <= 0):
+        raise ValueError(f"{path}: phase times {times[:6].tolist()} must increase within [0, period = {period}) s")
+    return nodes, times, blocks[:, 1:].copy(), period
 
 
 # ------------------------------------------------------------------------------------ stage entry

@@ -142,10 +142,16 @@ class Material:
 
 
 def _density_function(name: str, spec: dict, rho_min: float, rho_max: float, policy: str) -> DensityFunction:
+    if not isinstance(spec, dict):
+        raise MaterialError(f"material function '{name}' must be a mapping with 'form' and 'coefficients'")
     for key in ("form", "coefficients"):
         if key not in spec:
             raise MaterialError(f"material function '{name}' lacks '{key}'")
-    return DensityFunction(name=name, form=spec["form"], coefficients=tuple(float(c) for c in spec["coefficients"]),
+    coefficients = spec["coefficients"]
+    if not isinstance(coefficients, (list, tuple)) or not all(
+            isinstance(c, (int, float)) and not isinstance(c, bool) for c in coefficients):
+        raise MaterialError(f"{name}.coefficients = {coefficients!r}: must be a list of numbers")
+    return DensityFunction(name=name, form=spec["form"], coefficients=tuple(float(c) for c in coefficients),
                            rho_min=rho_min, rho_max=rho_max, out_of_range=policy)
 
 
@@ -161,12 +167,16 @@ def material_from_dict(data: dict, name: str = "material") -> Material:
     if policy not in OUT_OF_RANGE:
         raise MaterialError(f"{name}: out_of_range = {policy!r}: must be one of {OUT_OF_RANGE}")
     funcs = data.get("functions", {})
+    if not isinstance(funcs, dict):
+        raise MaterialError(f"{name}: 'functions' must be a mapping of {list(FUNCTION_KEYS)}")
     missing = [k for k in FUNCTION_KEYS if k not in funcs]
     if missing:
         raise MaterialError(f"{name}: functions {missing} missing (need {list(FUNCTION_KEYS)})")
     for key in ("alpha", "true_density"):
         if key not in data:
             raise MaterialError(f"{name}: '{key}' missing")
+        if not isinstance(data[key], (int, float)) or isinstance(data[key], bool):
+            raise MaterialError(f"{name}: {key} = {data[key]!r}: must be a number")
     mat = Material(
         name=str(data.get("name", name)),
         **{k: _density_function(k, funcs[k], rho_min, rho_max, policy) for k in FUNCTION_KEYS},
