@@ -11,7 +11,7 @@ SCENE ?= demo
 APT_PACKAGES := liggghts freefem++ libfreefem++ openmpi-bin
 export FF_LOADPATH := /usr/lib/freefem++
 
-.PHONY: help setup system-packages venv demo run test test-fast validate lint clean-results
+.PHONY: help setup system-packages venv demo scene-file run test test-fast validate lint clean-results
 
 help:
 	@echo "make demo     install what is missing, run the '$(SCENE)' scene (results/$(SCENE)/)"
@@ -48,10 +48,14 @@ $(VENV)/.installed: envs/requirements.txt envs/requirements.lock pyproject.toml
 	$(VENV)/bin/pip install -q --no-deps -e .
 	@touch $@
 
-demo: setup
+demo: scene-file setup
 	$(MAKE) run SCENE=$(SCENE)
 
-run: setup
+# An unknown SCENE is refused in one line before anything is installed or run.
+scene-file:
+	@test -f config/scenes/$(SCENE).yaml || { echo "unknown scene '$(SCENE)': no config/scenes/$(SCENE).yaml (scenes: $$(ls config/scenes | sed 's/\.yaml$$//' | tr '\n' ' '))" >&2; exit 1; }
+
+run: scene-file setup
 	$(VENV)/bin/snakemake --configfile config/scenes/$(SCENE).yaml --cores $(CORES) --printshellcmds
 
 # pytest exits 5 when it collects no tests: report that as a failure, never as a pass.
@@ -59,7 +63,7 @@ test: setup lint
 	@$(VENV)/bin/python -m pytest -ra; rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi; exit $$rc
 
-validate: venv
+validate: scene-file venv
 	$(VENV)/bin/python -m workflow_scripts.common.validation $(SCENE)
 
 # The workflow's own lint, the Snakemake formatter and ruff (pyflakes, import order): see pyproject.toml.

@@ -31,9 +31,10 @@ def snakemake_cmd(tmp_path: Path, scene: str | Iterable[str] | None, overrides: 
                   extra: Iterable[str] = ()) -> list[str]:
     cmd = SNAKEMAKE + ["-s", str(REPO / "Snakefile"), "--directory", str(tmp_path)]
     configfiles = []
-    # a scene name, or several layered in order (e.g. ("ci", "ci-screw-sweep"))
-    for name in ([scene] if isinstance(scene, str) else list(scene or [])):
-        configfiles.append(str(REPO / "config" / "scenes" / f"{name}.yaml"))
+    # a scene name, or several layered in order (e.g. ("ci", "ci-screw-sweep")); a Path is an
+    # overlay file used as it is (e.g. YAML text a test wrote)
+    for name in ([scene] if isinstance(scene, (str, Path)) else list(scene or [])):
+        configfiles.append(str(name) if isinstance(name, Path) else str(REPO / "config" / "scenes" / f"{name}.yaml"))
     if overrides:
         ov = tmp_path / "overrides.yaml"
         ov.write_text(yaml.safe_dump(dict(overrides)))
@@ -43,7 +44,7 @@ def snakemake_cmd(tmp_path: Path, scene: str | Iterable[str] | None, overrides: 
     return cmd + list(extra)
 
 
-def run_snakemake(tmp_path: Path, targets: Iterable[str] = (), scene: str | None = "ci",
+def run_snakemake(tmp_path: Path, targets: Iterable[str] = (), scene: str | Path | Iterable | None = "ci",
                   overrides: Mapping | None = None, cores: int = 1, extra: Iterable[str] = (),
                   check: bool = True, timeout: float = 900) -> subprocess.CompletedProcess:
     tmp_path = Path(tmp_path)
@@ -82,10 +83,10 @@ def run_rule(targets: Iterable[str], tmp_path: Path, scene: str | None = "ci",
 
 
 def dry_run(tmp_path: Path, targets: Iterable[str] = (), scene: str | None = "ci",
-            overrides: Mapping | None = None) -> subprocess.CompletedProcess:
+            overrides: Mapping | None = None, timeout: float = 900) -> subprocess.CompletedProcess:
     """``snakemake -n``: the job plan as Snakemake prints it (for DAG and rerun tests)."""
     return run_snakemake(tmp_path, targets, scene=scene, overrides=overrides, extra=["-n", "--quiet", "rules"],
-                         check=False)
+                         check=False, timeout=timeout)
 
 
 def planned_jobs(output: str) -> dict[str, int]:

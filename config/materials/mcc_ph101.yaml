@@ -1,4 +1,4 @@
-# written by: python -m workflow_scripts.dpc_calibrate tables
+# written by: python -m workflow_scripts.materials.calibrate tables
 name: MCC Avicel PH-102 (Panos 2007 tables), representative for PH101
 source: Panos 2007, MCC Avicel PH-102 DPC tables as published in github.com/taha-re/manuscript-data-density-dependent-friction-tableting
   (7610be25)
@@ -18,7 +18,7 @@ notes: |
   value (the source table has alpha = 0). True density 1560 kg/m^3 is Mazor's (Table 2).
   Outside the valid range, material functions clamp the density with a warning (out_of_range: clamp);
   set out_of_range: refuse to make that an error.
-  Regenerate: python -m workflow_scripts.dpc_calibrate tables --out config/materials/mcc_ph101.yaml
+  Regenerate: python -m workflow_scripts.materials.calibrate tables --out config/materials/mcc_ph101.yaml
 data_tables: tests/fixtures/panos2007_ph102
 cap_reference_density: 0.3
 true_density: 1560.0

@@ -75,7 +75,12 @@ def run_info(run_json: str | Path | Mapping, cfg: Mapping) -> RunInfo:
         record, where = dict(run_json), "run.json"
     else:
         where = str(run_json)
-        record = json.loads(Path(run_json).read_text())
+        try:
+            record = json.loads(Path(run_json).read_text())
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ValueError(f"{where}: not a JSON run record ({exc}): truncated or corrupted, rerun the DEM") from None
+        if not isinstance(record, Mapping):
+            raise ValueError(f"{where}: top level must be a JSON object, found {type(record).__name__}")
     timestep = _first_number(record, ("timestep", "dt"))
     interval = _first_number(record, ("output_interval",))
     if timestep is None or not timestep > 0:

@@ -31,7 +31,11 @@ from workflow_scripts.common.entry import run_stage
 
 def run(cfg: Mapping, throughput_csv, run_json, out_json, out_csv, out_png) -> dict:
     info = run_info(run_json, cfg)
-    table = throughput_table(pd.read_csv(throughput_csv), str(throughput_csv))
+    try:
+        frame = pd.read_csv(throughput_csv)
+    except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{throughput_csv}: not a throughput table ({' '.join(str(exc).split())})") from None
+    table = throughput_table(frame, str(throughput_csv))
     if abs(table.interval - info.output_interval) > 1e-6 * info.output_interval:
         raise ValueError(f"{throughput_csv}: time step {table.interval} s differs from run.json "
                          f"output_interval {info.output_interval} s")

@@ -37,12 +37,24 @@ def read_yaml(path: str | Path) -> dict:
     return data
 
 
+def resolve_repo_path(path: str | Path) -> Path:
+    """A config path: absolute, or relative to the repository root."""
+    p = Path(path)
+    return p if p.is_absolute() else REPO_ROOT / p
+
+
 def scene_path(scene: str) -> Path:
     """Path of a scene overlay given its name or a path."""
     p = Path(scene)
     if p.suffix in (".yaml", ".yml") and p.exists():
         return p
-    return SCENES_DIR / f"{scene}.yaml"
+    path = SCENES_DIR / f"{scene}.yaml"
+    if not path.is_file():
+        if p.suffix in (".yaml", ".yml"):
+            raise FileNotFoundError(f"config overlay {p} not found")
+        known = ", ".join(sorted(q.stem for q in SCENES_DIR.glob("*.yaml")))
+        raise FileNotFoundError(f"unknown scene '{scene}': no {path} (scenes: {known})")
+    return path
 
 
 def load_config(*overlays: str | Path | Mapping[str, Any], base: str | Path = BASE_CONFIG) -> dict:

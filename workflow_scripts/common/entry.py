@@ -6,12 +6,14 @@ A rule script ends with::
         run_stage(globals(), from_snakemake, main)
 
 Under Snakemake the ``snakemake`` object is in the script's globals: ``from_snakemake(smk)`` runs
-with stdout and stderr sent to the rule's log file. Standalone, ``main()`` parses the command line
+with stdout and stderr sent to the rule's log file; a failure prints one line on stderr (rule,
+error, the log to read) and appends the traceback to the log. Standalone, ``main()`` parses the command line
 and its return value is the exit code (the PyPSA-Eur pattern of scripts that debug outside the
 workflow). Scripts run through ``script:`` are executed as plain files, not package modules: they
 use absolute imports and cannot start with ``from __future__ import``.
 """
 import sys
+import traceback
 from contextlib import contextmanager
 from typing import Callable
 
@@ -26,10 +28,7 @@ def logged(smk):
         old_out, old_err = sys.stdout, sys.stderr
         sys.stdout = sys.stderr = fh
         try:
-            yield
-        except Exception as exc:  # the log must say why the job failed, then Snakemake reports it
-            print(f"rollsim: {type(exc).__name__}: {exc}", file=fh)
-            raise
+            yield               # a failure is written to the log by job_failure (with its traceback)
         finally:
             sys.stdout, sys.stderr = old_out, old_err
 
@@ -53,8 +52,28 @@ def run_stage(namespace: dict, from_snakemake: Callable, main: Callable | None =
         if main is None:
             sys.exit(f"{namespace.get('__file__', 'this script')}: runs only as a Snakemake rule script")
         sys.exit(main())
-    if redirect_log:
-        with logged(smk):
+    try:
+        if redirect_log:
+            with logged(smk):
+                from_snakemake(smk)
+        else:
             from_snakemake(smk)
-    else:
-        from_snakemake(smk)
+    except Exception as exc:
+        sys.exit(job_failure(smk, exc))
+
+
+def job_failure(smk, exc: BaseException) -> int:
+    """A failed job says why in one line on stderr (rule, error, the log to read); the traceback
+    goes to the end of the rule's log, not to the terminal. Returns the exit code (1)."""
+    log = smk.log[0] if getattr(smk, "log", None) else None
+    message = " ".join(str(exc).split()) or type(exc).__name__
+    if log:
+        try:
+            with open(log, "a") as fh:
+                fh.write(f"rollsim: {type(exc).__name__}: {exc}\n")
+                fh.write("".join(traceback.format_exception(exc)))
+        except OSError:
+            log = None
+    where = f" (details: {log})" if log else ""
+    sys.stderr.write(f"rollsim: rule {getattr(smk, 'rule', '?')} failed: {type(exc).__name__}: {message}{where}\n")
+    return 1

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import functools
 import math
 import sys
 from dataclasses import dataclass
@@ -19,8 +20,8 @@ from typing import Any, Callable, Iterable, Mapping
 
 import yaml
 
-from workflow_scripts.common.config import REPO_ROOT, SCHEMA, load_config
-from workflow_scripts.dem.inputs import rayleigh_timestep
+from workflow_scripts.common.config import REPO_ROOT, SCHEMA, load_config, resolve_repo_path  # noqa: F401
+from workflow_scripts.dem.timestep import rayleigh_timestep
 
 
 @dataclass(frozen=True)
@@ -80,12 +81,6 @@ def is_prime(n: int) -> bool:
     if n % 2 == 0:
         return n == 2
     return all(n % k for k in range(3, int(math.isqrt(n)) + 1, 2))
-
-
-def resolve_repo_path(path: str | Path) -> Path:
-    """A config path: absolute, or relative to the repository root."""
-    p = Path(path)
-    return p if p.is_absolute() else REPO_ROOT / p
 
 
 # ------------------------------------------------------------------------------ rules by stage
@@ -468,12 +463,17 @@ def _non_finite_problems(node: Any, key: str = "") -> list[ConfigProblem]:
     return out
 
 
-def _schema_problems(cfg: Mapping, schema_path: Path) -> list[ConfigProblem]:
-    """All JSON-Schema violations as one-line problems (key path, value, broken constraint)."""
+@functools.lru_cache(maxsize=8)
+def _schema_validator(schema_path: str, mtime_ns: int):
+    """The JSON-Schema validator of a schema file (parsed once per file version)."""
     import jsonschema
 
-    schema = yaml.safe_load(schema_path.read_text())
-    validator = jsonschema.Draft202012Validator(schema)
+    return jsonschema.Draft202012Validator(yaml.safe_load(Path(schema_path).read_text()))
+
+
+def _schema_problems(cfg: Mapping, schema_path: Path) -> list[ConfigProblem]:
+    """All JSON-Schema violations as one-line problems (key path, value, broken constraint)."""
+    validator = _schema_validator(str(schema_path), schema_path.stat().st_mtime_ns)
     problems = []
     for err in sorted(validator.iter_errors(cfg), key=lambda e: list(map(str, e.absolute_path))):
         key = ".".join(str(p) for p in err.absolute_path) or "<top level>"

@@ -37,22 +37,13 @@ from typing import Mapping
 import numpy as np
 
 from workflow_scripts.common.atomic import write_text_atomic
+from workflow_scripts.dem.timestep import rayleigh_timestep  # noqa: F401  (part of this module's API)
 from workflow_scripts.geometry import machine as G
 
 GRAVITY = 9.81          # m/s^2, along -y
 STATIONS = ("z0", "z1", "z2", "z3", "z4")
 WALL_MESHES = ("casing", "hopper", "end_plate", "chamber", "cheek_plates")
 ROTATING_STATIC = ("screw_shaft", "roll_upper", "roll_lower")   # surface_ang_vel meshes
-
-
-def rayleigh_timestep(radius, density, youngs_modulus, poisson_ratio):
-    """Rayleigh time step dt_R = pi r sqrt(rho/G) / (0.1631 nu + 0.8766), G = E/(2(1+nu)) [s].
-
-    docs/method.md §2; vectorised over numpy arrays.
-    """
-    shear = np.asarray(youngs_modulus) / (2.0 * (1.0 + np.asarray(poisson_ratio)))
-    return math.pi * np.asarray(radius) * np.sqrt(np.asarray(density) / shear) / (
-        0.1631 * np.asarray(poisson_ratio) + 0.8766)
 
 
 def radius_classes(mean_radius: float, spread: float, n_classes: int) -> np.ndarray:

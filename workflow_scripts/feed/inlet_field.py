@@ -240,7 +240,7 @@ def make_feed(cfg: Mapping) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, 
         times, vz = analytic_feed(nodes, float(a["mean_velocity"]), float(a["amplitude"]), period,
                                   n_phases, float(cfg["geometry"]["casing"]["radius"]))
     elif source == "file":
-        from workflow_scripts.common.validation import resolve_repo_path
+        from workflow_scripts.common.config import resolve_repo_path
 
         fnodes, times, vz, fperiod = read_inlet_velocity(resolve_repo_path(cfg["feed"]["file"]))
         require_config_inlet_nodes(cfg, fnodes, f"feed.file = {cfg['feed']['file']}")
