@@ -1,7 +1,7 @@
 """Regenerate the committed DEM fixture tests/fixtures/dem_ci/ from a real ci-scene DEM run.
 
-    python -m regenerate_dem_fixture                       # runs the ci DEM (~1 min CPU)
-    python -m regenerate_dem_fixture --from results/ci/dem # thin an existing ci run
+    python tests/regenerate_dem_fixture.py                       # runs the ci DEM (~1 min CPU)
+    python tests/regenerate_dem_fixture.py --from results/ci/dem # thin an existing ci run
 
 Same layout as results/ci/dem/ (slab/, profile/, throughput.csv, counts.csv, run.json). To stay
 under 2 MB the snapshots are thinned, and run.json says how under "fixture":
@@ -51,7 +51,7 @@ def thin(src: Path, dst: Path, slab_stride: int, profile_count: int) -> dict:
     for name in ("throughput.csv", "counts.csv"):
         shutil.copy2(src / name, tmp / name)
     note = {"source": "ci scene DEM, real LIGGGHTS run",
-            "regenerate": "python -m regenerate_dem_fixture",
+            "regenerate": "python tests/regenerate_dem_fixture.py",
             "slab_from_time": t_rec, "slab_from_step": rec_step, "slab_stride": slab_stride, "slab_every_steps": slab_stride * every,
             "slab_snapshots": len(keep_slab), "profile_snapshots": len(profiles),
             "throughput_and_counts": "complete, every output interval"}
@@ -67,8 +67,8 @@ def thin(src: Path, dst: Path, slab_stride: int, profile_count: int) -> dict:
         f"- `profile/`: the last {len(profiles)} profile snapshots\n"
         "- `throughput.csv`, `counts.csv`: complete\n"
         "- `run.json`: as written by the run, plus a `fixture` entry describing the thinning\n\n"
-        "Regenerate: `python -m regenerate_dem_fixture` (runs the ci DEM, about a minute of CPU), "
-        "or `python -m regenerate_dem_fixture --from results/ci/dem` to thin an existing run.\n")
+        "Regenerate: `python tests/regenerate_dem_fixture.py` (runs the ci DEM, about a minute of CPU), "
+        "or `python tests/regenerate_dem_fixture.py --from results/ci/dem` to thin an existing run.\n")
     if dst.exists():
         shutil.rmtree(dst)
     os.replace(tmp, dst)

@@ -17,7 +17,10 @@ fem:
   # steady: the steady state under the period-mean DEM feed. In physical time this feed becomes
   # periodic only at dt 0.0125 s, with one phase per period whose Picard iteration stalls near the
   # solver tolerance (docs/decisions.md, "Time loop of a periodic feed").
-  time: {mode: steady, screw_periods: 1, spinup_max_steps: 400}
+  # spinup_step 8 s and CFL 1 as ci-3d: the flux-coupled feed fills the slow feed zone in pseudo-time
+  # capped by the step (measured on this feed: step 2 s and CFL 0.5 left a 0.23 % imbalance after
+  # 400 steps; 8 s and CFL 1 settle in 374 steps at the balance's gap density to 0.15 %).
+  time: {mode: steady, screw_periods: 1, spinup_max_steps: 600, spinup_step: 8.0, spinup_cfl: 1.0}
   solver: {tolerance: 1.0e-4, max_iterations: 40}
   output: {vtk_every: 5}
 
@@ -27,17 +30,15 @@ fem:
 # barrel is widened to R_C = 2.23 cm (clearance 4.8 mm > d_max 4.4 mm, the paper's criterion), and
 # the DEM gap is widened with the particles (about 2 d, as the paper's 0.36 cm for 0.18 cm).
 operation:
-  roll_rpm: 27           # rpm, see geometry.rolls.gap below (the DEM rolls turn at it too)
+  roll_rpm: 20           # rpm, see geometry.rolls.gap below (the DEM rolls turn at it too)
 geometry:
   screw: {length: 0.06}
   casing: {radius: 0.0223}
-  # DECISION (FEM regime): the coarse DEM delivers ~5x the paper's flow per roll width (more with
-  # faster rolls, which draw from the chamber). At the 9 mm DEM gap with 6 rpm rolls the FEM does not
-  # converge (Picard stalls, mass imbalance wandering +-5 %); near the paper's regime (2-2.25 mm gap,
-  # rolls 27 rpm, operation.roll_rpm above) it does. Measured: the ci feed at 2 mm asks rho_gap 0.79
-  # and a gap cell reached rho = 1 in the spin-up; at 2.25 mm the ci-screw-sweep feeds (40/48 rpm,
-  # 0.5 s transient) ask 0.52/0.62 and converge in 114/153 steps (mass 0.1 %).
-  rolls: {gap: 0.00225}
+  # DECISION (FEM regime): the paper's 2 mm gap, and the rolls as slow as the DEM's throughput allows.
+  # The coarse DEM delivers ~5x the paper's flow per roll width (4.9e-6 m^3/s of solid at z1), so the
+  # paper's 6 rpm would need a gap density above 1. At 17 rpm the balance asks 0.72 and the
+  # plane-strain spin-up runs a gap cell to rho = 1; at 20 rpm it asks 0.61 and settles.
+  rolls: {gap: 0.002}
   hopper: {z_start: 0.004, length: 0.02, height: 0.04}
   mesh: {flight_segments_per_turn: 20}
 dem:

@@ -8,14 +8,8 @@ compaction:
 fem:
   dimension: 3
   # the coarsest 3-D mesh, as ci-3d: 5 x 7 inlet nodes, 2 wall layers + 8 graded roll-arc layers,
-  # 1200 tetrahedra, P2 velocity (6651 DOFs). Measured on this scene's DEM feed (fresh clone,
-  # `make demo` on the 2-core VM): 65 spin-up steps, FEM rule 73 s, 177 linear
-  # solves (0.046 s each) + 260 frozen maps; gap density 0.5529 against the balance's 0.5520, mass in
-  # = out to 0.09 %; `make demo` 8 min 6 s in all (DEM 364 s). The 7 x 10 x 12 mesh (20.5k DOFs)
-  # settles too (136 steps, gap density 0.5389, 521 s), over a 5 min FEM
-  # budget. The 5 x 7 inlet samples the CG field coarsely: its inflow is 2.7 % above the 7 x 10
-  # inlet's and 3.5 % above a 20 x 21 sampling (demo-2d's), a bridge resolution error the gap density
-  # inherits.
+  # 1200 tetrahedra, P2 velocity (6651 DOFs). The 5 x 7 inlet samples the CG field coarsely; the
+  # conservative transfer (regrid.transfer) gives it the CG's total flow in every phase.
   mesh: {inlet_nx: 5, inlet_ny: 7, n_axial: 8, velocity_element_3d: P2}
   # steady mode: the steady state under the period-mean DEM feed (a 3-D periodic record costs ~5 min
   # per screw period at this size: scene ci-3d-periodic). Spin-up settings as ci-3d.
@@ -27,17 +21,15 @@ fem:
 # widened; gap 1.0 cm here) with a 4-pitch screw, 1.2 s of transient and 4 recorded turns (DEM to
 # 6.25 s: steady by ~1.9 s, so the bridge records 3 whole turns from 2.5 s).
 operation:
-  roll_rpm: 40           # rpm, see geometry.rolls.gap below (the DEM rolls turn at it too)
+  roll_rpm: 23           # rpm, see geometry.rolls.gap below (the DEM rolls turn at it too)
 geometry:
   screw: {length: 0.078}
   casing: {radius: 0.0223}
-  # DECISION (FEM regime): the coarse DEM delivers ~5x the paper's flow per roll width, so the rolls
-  # turn faster than the paper's 6 rpm and the gap is wider than its 2 mm. 40 rpm, not 30: at 30 rpm
-  # the mean inlet speed is 0.080 of the roll surface speed, and there the 3-D spin-up limit-cycles
-  # (a feed-zone cell at the taper / cheek-plate junction keeps reaching rho = 1; docs/decisions.md,
-  # "3-D feed limit"). At 40 rpm the DEM delivers about the same flow (6.37e-6 against 6.44e-6 m^3/s
-  # of solid at z1), the ratio is 0.058, and the 3 mm gap asks rho_gap 0.55 (a-priori balance).
-  rolls: {gap: 0.003}
+  # DECISION (FEM regime): the paper's 2 mm gap, and the rolls as slow as the DEM's throughput allows
+  # for a ribbon of relative density ~0.7. The coarse DEM delivers ~5x the paper's flow per roll width
+  # (6.4e-6 m^3/s of solid at z1), so the paper's 6 rpm would need a gap density above 1 (the a-priori
+  # balance refuses it); at 23 rpm the balance asks 0.69 (feed 0.049 of the roll surface speed).
+  rolls: {gap: 0.002}
   hopper: {z_start: 0.004, length: 0.025, height: 0.045}
   mesh: {flight_segments_per_turn: 20}
 dem:
