@@ -39,7 +39,9 @@ STEADY_RULES = {"tolerance": 0.1, "smoothing_turns": 1, "reference_window_turns"
 
 
 def synthetic_cfg(screw_rpm, turns=2, dimension=3, **extra):
-    over = {"operation": {"screw_rpm": screw_rpm}, "coarse_graining": {"turns": turns},
+    # the paper's Eq. 10 grid (the ci scene's own full-section grid is tested in test_inlet_coupling.py)
+    over = {"operation": {"screw_rpm": screw_rpm},
+            "coarse_graining": {"turns": turns, "grid": "eq10", "side": 0.045, "wall_correction": "none"},
             "steady_state": STEADY_RULES,
             # these tests check the recovered velocity history: the CG-velocity coupling (the flux
             # coupling's synthetic checks are in test_inlet_coupling.py)

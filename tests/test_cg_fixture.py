@@ -15,7 +15,7 @@ from workflow_scripts.bridge import phase_average as bridge_phase_average
 from workflow_scripts.bridge import regrid as bridge_regrid
 from workflow_scripts.bridge import steady_state as bridge_steady_state
 from workflow_scripts.common.atomic import write_npz_atomic
-from workflow_scripts.common.config import load_config
+from workflow_scripts.common.config import deep_merge, load_config
 from workflow_scripts.feed.inlet_field import fem_inlet_nodes, read_inlet_velocity
 
 FIXTURE = Path(__file__).resolve().parent / "fixtures" / "dem_ci"
@@ -34,7 +34,8 @@ def committed_fixture():
 @pytest.fixture(scope="module")
 def bridged(tmp_path_factory):
     out = tmp_path_factory.mktemp("bridge")
-    cfg = load_config("ci")
+    # the paper's Eq. 10 grid on real snapshots (the scene's full-section grid: test_inlet_coupling.py)
+    cfg = deep_merge(load_config("ci"), {"coarse_graining": {"grid": "eq10", "side": 0.045, "wall_correction": "none"}})
     steady = bridge_steady_state.run(cfg, FIXTURE / "throughput.csv", FIXTURE / "run.json",
                                      out / "steady_state.json", out / "steady_state.csv", out / "steady_state.png")
     # The fixture's thinned slab stream starts at the recording start the steady stage picks

@@ -28,6 +28,7 @@ from workflow_scripts.feed.inlet_field import inlet_face_weights
 FIXTURE = Path(__file__).resolve().parent / "fixtures" / "dem_ci"
 W, Z1, D = 0.06, 0.15, 0.005          # chamber side, inlet plane, CG width [m] (ci values)
 SECTION = {"coarse_graining": {"grid": "section", "wall_correction": "mirror"}}
+EQ10 = {"coarse_graining": {"grid": "eq10", "side": 0.045, "wall_correction": "none"}}   # the paper's rule
 RESOLUTIONS = ((5, 7), (7, 10), (10, 15), (20, 21))
 
 
@@ -117,7 +118,7 @@ def test_section_flow_is_the_plane_marginal_sum():
 def test_config_rules_for_the_wall_correction_and_the_flux_mask():
     base = load_config("ci")
     with pytest.raises(ConfigError, match="needs coarse_graining.grid = section"):
-        validate_config(deep_merge(base, {"coarse_graining": {"wall_correction": "mirror"}}))
+        validate_config(deep_merge(base, {"coarse_graining": {"grid": "eq10", "side": 0.045, "wall_correction": "mirror"}}))
     with pytest.raises(ConfigError, match="regrid.coupling = flux"):
         validate_config(deep_merge(base, {"regrid": {"min_solid_fraction": 0.1}}))
     cfg = validate_config(deep_merge(base, SECTION))          # Eq. 10's upper bound does not apply
@@ -171,7 +172,7 @@ def fixture_averages(tmp_path_factory):
     steady = bridge_steady_state.run(cfg, FIXTURE / "throughput.csv", FIXTURE / "run.json",
                                      out / "s.json", out / "s.csv", out / "s.png")
     res = {}
-    for name, over in (("eq10", {}), ("section", SECTION)):
+    for name, over in (("eq10", EQ10), ("section", SECTION)):
         c = validate_config(deep_merge(cfg, over))
         arrays, meta = bridge_coarse_grain.coarse_grain_stream(c, FIXTURE / "slab", FIXTURE / "run.json", steady)
         res[name] = (c, *bridge_phase_average.average(arrays, meta), arrays, meta)
@@ -242,3 +243,24 @@ def test_cg_flux_against_the_dem_throughput_with_the_section_grid(fixture_averag
     assert flows["section"] > flows["eq10"]                  # the section grid adds the edge band
     assert res["section"][-1]["mirror_images_per_snapshot"] > 0
     assert json.loads(json.dumps(res["section"][2]["wall_correction"])) == "mirror"
+
+
+def test_projection_averages_cg_noise_that_point_sampling_keeps():
+    # A coarse FEM inlet (5 x 7 nodes, 1.5 x 1 cm apart) under a fine CG grid (39 x 25, 1.5 x 2.4 mm):
+    # a node-to-node checkerboard of amplitude A on the unit field survives point sampling where the
+    # FEM nodes fall near CG nodes, while the hat-function average over each node's 1-2 cm support
+    # (about 60 CG nodes) cancels it to O(A / 60). A uniform field stays uniform to round-off.
+    from workflow_scripts.bridge.regrid import projected_field
+
+    x = np.linspace(-0.03, 0.03, 39)
+    y = np.linspace(-0.03, 0.03, 25)
+    chequer = 0.8 * (-1.0) ** np.add.outer(np.arange(25), np.arange(39))
+    values = np.stack([np.ones((25, 39)), 1.0 + chequer])
+    mask = np.zeros(values.shape, bool)
+    node_x, node_y = np.linspace(-0.03, 0.03, 5), np.linspace(-0.03, 0.03, 7)
+    v, _ = projected_field(values, mask, x, y, node_x, node_y, "nearest_valid")
+    np.testing.assert_allclose(v[0], 1.0, rtol=1e-12)
+    assert np.abs(v[1] - 1.0).max() < 0.08
+    point, _ = keys_regrid(values[1], mask[1], x, y, np.column_stack([np.tile(node_x, 7), np.repeat(node_y, 5)]),
+                      "nearest_valid")
+    assert np.abs(point - 1.0).max() > 0.5

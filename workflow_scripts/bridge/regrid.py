@@ -115,6 +115,43 @@ def conservative_scale(v_nodes: np.ndarray, target: np.ndarray, weights: np.ndar
     return np.where(have > 0, target / np.where(have > 0, have, 1.0), 1.0)
 
 
+def hat_weights(nodes: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(n_nodes, n_points) weights of the 1-D linear hat functions of the sorted, uniform ``nodes``
+    at ``points`` inside [nodes[0], nodes[-1]]: each column sums to 1."""
+    h = float(nodes[1] - nodes[0])
+    cell = np.clip(np.floor((points - nodes[0]) / h).astype(int), 0, len(nodes) - 2)
+    frac = (points - nodes[cell]) / h
+    w = np.zeros((len(nodes), len(points)))
+    cols = np.arange(len(points))
+    w[cell, cols] = 1.0 - frac
+    w[cell + 1, cols] += frac
+    return w
+
+
+def projected_field(values: np.ndarray, mask: np.ndarray, x: np.ndarray, y: np.ndarray, node_x: np.ndarray,
+                    node_y: np.ndarray, policy: str, refine: int = 4) -> tuple[np.ndarray, dict]:
+    """The CG field (n_phases, ny, nx) as hat-function averages on the FEM inlet's tensor grid of
+    nodes (node_x, node_y), x fastest: v_k = ∫ N_k f dA / ∫ N_k dA, with f the Keys interpolant
+    (Eqs. 13-14) and N_k the bilinear hat of node k (a lumped L² projection).
+
+    The integrals take the midpoint rule on a sub-grid ``refine`` times finer than the finer of the
+    two grids, so a coarse FEM inlet gets the field's local mean instead of point samples of a noisy
+    field (which on a 5 x 7 inlet of a one-turn DEM average can integrate to the wrong sign), and a
+    fine one its point values. A uniform field stays uniform.
+    """
+    mx = refine * max(len(node_x) - 1, len(x))
+    my = refine * max(len(node_y) - 1, len(y))
+    sx = node_x[0] + (np.arange(mx) + 0.5) * (node_x[-1] - node_x[0]) / mx
+    sy = node_y[0] + (np.arange(my) + 0.5) * (node_y[-1] - node_y[0]) / my
+    points = np.column_stack([np.tile(sx, my), np.repeat(sy, mx)])
+    f, info = regrid(values, mask, x, y, points, policy)
+    wx, wy = hat_weights(node_x, sx), hat_weights(node_y, sy)
+    num = np.einsum("jb,pba,ia->pji", wy, f.reshape(len(f), my, mx), wx)
+    out = num / np.outer(wy.sum(axis=1), wx.sum(axis=1))
+    info = dict(info, projection_subgrid=[int(mx), int(my)])
+    return out.reshape(len(f), -1), info
+
+
 def regrid_inlet(cfg: Mapping, avg: dict, meta: dict, steady: Mapping | None = None):
     """(nodes, phase times, v_z (n_phases, n_nodes), period, metadata) for the inlet file."""
     policy = cfg["regrid"]["outside_policy"]
@@ -143,6 +180,11 @@ def regrid_inlet(cfg: Mapping, avg: dict, meta: dict, steady: Mapping | None = N
                            point_over_cg_flow_range=[float((point_flow / target).min()),
                                                      float((point_flow / target).max())])
         if transfer == "conservative":
+            nodes3 = fem_inlet_nodes(cfg, dimension=3)
+            nx3 = int(cfg["fem"]["mesh"]["inlet_nx"])
+            vz, proj_info = projected_field(vz_cg, mask, avg["x"], avg["y"], nodes3[:nx3, 0], nodes3[::nx3, 1],
+                                            policy)
+            transfer_md["projection_subgrid"] = proj_info["projection_subgrid"]
             scale = conservative_scale(vz, target, weights)
             vz = vz * scale[:, None]
             transfer_md["scale_range"] = [float(scale.min()), float(scale.max())]
