@@ -6,8 +6,9 @@ the command that remakes it with LIGGGHTS). The rules fem_mass_balance -> fem_so
 ribbon_assemble run through Snakemake on it (tests/rule_harness.py), with the scene's own settings: the
 coarsest 3-D mesh (1200 tetrahedra, P2, 6651 velocity DOFs), fem.time.mode steady.
 
-On the 2-core VM: 66 spin-up steps, about a minute; mass in = out to 0.09 %, gap density 0.7186
-against the balance's 0.7336 (-2.0 %), gap pressure 41.8 MPa, roll force 13.0 kN.
+On the 2-core VM (ci rolls 20 rpm, gap 2 mm, flux-coupled feed): 66 spin-up steps, one to four
+minutes depending on the load; gap density 0.5836 against the balance's 0.5891 (-0.9 %), gap
+pressure 24.5 MPa, roll force 6.08 kN.
 """
 import json
 import math
@@ -127,14 +128,15 @@ def test_inflow_is_the_period_mean_dem_feed(ci3d, cfg):
 def test_gap_density_matches_the_3d_mass_balance(ci3d, cfg):
     # rho_gap omega R g w_R = rho_in Q if the ribbon leaves at the roll speed everywhere; in 3-D the
     # exit speed varies across the width (cheek-plate friction) and with it the density, so the
-    # face-mean density differs from the balance by the covariance: measured -2.0 %, bound 3 %
+    # face-mean density differs from the balance by the covariance (measured -0.9 % on the
+    # flux-coupled feed); bound 2 %, the project's gap-density bound
     _, s = ci3d
     rolls = cfg["geometry"]["rolls"]
     omega_r = 2 * math.pi * cfg["operation"]["roll_rpm"] / 60 * rolls["diameter"] / 2
     assert s["gap_density_mass_balance"] == pytest.approx(
         s["mass_balance"]["inflow_rate_mean"] * cfg["fem"]["inlet_relative_density"]
         / (omega_r * rolls["gap"] * rolls["width"]), rel=1e-9)
-    assert s["gap_density"] == pytest.approx(s["gap_density_mass_balance"], rel=0.03)
+    assert s["gap_density"] == pytest.approx(s["gap_density_mass_balance"], rel=0.02)
     assert cfg["fem"]["inlet_relative_density"] < s["gap_density"] < 1.0
 
 
