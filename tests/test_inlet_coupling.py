@@ -205,6 +205,9 @@ def test_flux_coupling_feeds_the_dem_flow_at_every_inlet_resolution(fixture_aver
     assert np.ptp(means) < 0.005 * np.mean(means)
     assert abs(means[0] - 1.0) < 0.02, means
     assert max(abs(p - 1.0) for p in point) > 0.05, point        # what the transfer corrects
+    # plane strain: the flow per roll width times w_R is the same machine flow
+    _, (*_, md2) = _regrid(cfg, avg, meta, steady, fem={"dimension": 2, "mesh": {"inlet_nx": 20, "inlet_ny": 11}})
+    assert md2["fem_over_dem_solid_flow"] == pytest.approx(means[0], rel=5e-3)
 
 
 def test_velocity_coupling_is_the_keys_velocity_and_overfeeds(fixture_averages):

@@ -216,15 +216,17 @@ def regrid_inlet(cfg: Mapping, avg: dict, meta: dict, steady: Mapping | None = N
         md["cg_solid_flux_z1"] = float(avg["momentum"][:, 2].sum(axis=(1, 2)).mean() * cell / rho_s)
     if steady is not None and "z1" in steady.get("stations", {}):
         md["dem_solid_flow_z1"] = float(steady["stations"]["z1"]["V_steady"]) / float(steady["interval"])
-    if dim == 3:
-        flow = inlet_flow_rate(nodes, vz, cfg)                       # m³/s of bulk per phase
-        md["fem_solid_inflow"] = float(cfg["fem"]["inlet_relative_density"]) * float(flow.mean())
-        # the tensor trapezoidal rule for comparison (the FEM's own P1 face weights are the record)
-        md["fem_solid_inflow_trapezoid"] = float(cfg["fem"]["inlet_relative_density"]) * float(
-            inlet_flow_rate(nodes, vz, cfg, rule="trapezoid").mean())
-        md["fem_bulk_inflow_range"] = [float(flow.min()), float(flow.max())]
-        if "dem_solid_flow_z1" in md:
-            md["fem_over_dem_solid_flow"] = md["fem_solid_inflow"] / md["dem_solid_flow_z1"]
+    # the FEM's inflow over the whole roll width (plane strain: its flow per metre times w_R, the
+    # machine's flow by construction of plane_strain_inlet_velocity), m³/s of bulk per phase
+    width = 1.0 if dim == 3 else float(cfg["geometry"]["rolls"]["width"])
+    flow = inlet_flow_rate(nodes, vz, cfg) * width
+    md["fem_solid_inflow"] = float(cfg["fem"]["inlet_relative_density"]) * float(flow.mean())
+    # the tensor trapezoidal rule for comparison (the FEM's own P1 face weights are the record)
+    md["fem_solid_inflow_trapezoid"] = float(cfg["fem"]["inlet_relative_density"]) * float(
+        (inlet_flow_rate(nodes, vz, cfg, rule="trapezoid") * width).mean())
+    md["fem_bulk_inflow_range"] = [float(flow.min()), float(flow.max())]
+    if "dem_solid_flow_z1" in md:
+        md["fem_over_dem_solid_flow"] = md["fem_solid_inflow"] / md["dem_solid_flow_z1"]
     return nodes, avg["phase_time"], vz, period, md
 
 
