@@ -90,7 +90,8 @@ CONFIG_CASES = [
     ("eq10-width-below-spacing", "ci", "coarse_graining:\n  width_over_radius: 0.5\n",
      "coarse_graining.width_over_radius"),
     ("eq10-coarse-grid", "ci", "coarse_graining:\n  nx: 4\n  ny: 4\n", "coarse_graining.width_over_radius"),
-    ("eq10-square-hits-walls", "ci", "coarse_graining:\n  side: 0.058\n", "coarse_graining.side"),
+    ("eq10-square-hits-walls", "ci", "coarse_graining:\n  grid: eq10\n  wall_correction: none\n  side: 0.058\n",
+     "coarse_graining.side"),
     # scene names that cannot name a results folder
     ("scene-name-path", "ci", "scene: ../elsewhere\n", "scene"),
     ("scene-name-empty", "ci", "scene: ''\n", "scene"),
