@@ -204,7 +204,7 @@ def run(cfg: Mapping, slab, run_json, steady_json, out_npz) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from workflow_scripts.common.config import load_config
+    from workflow_scripts.common.validation import load_validated_or_exit
 
     ap = argparse.ArgumentParser(description="Coarse-grain the slab snapshots on the z1 plane (Eqs. 6-8).")
     ap.add_argument("--scene", action="append", default=[], help="scene name or overlay YAML (repeatable)")
@@ -212,7 +212,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steady", required=True, help="steady_state.json from the steady-state stage")
     ap.add_argument("--out", required=True, help="output .npz")
     args = ap.parse_args(argv)
-    cfg = load_config(*args.scene)
+    cfg = load_validated_or_exit(*args.scene)
     dem = Path(args.dem)
     try:
         meta = run(cfg, dem / "slab", dem / "run.json", args.steady, args.out)

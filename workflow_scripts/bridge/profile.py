@@ -128,7 +128,7 @@ def run(cfg: Mapping, profile_dir, run_json, steady_json, out9_csv, out10_csv, p
 
 
 def main(argv: list[str] | None = None) -> int:
-    from workflow_scripts.common.config import load_config
+    from workflow_scripts.common.validation import load_validated_or_exit
 
     ap = argparse.ArgumentParser(description="Mean velocity profiles for paper Figs. 9-10.")
     ap.add_argument("--scene", action="append", default=[], help="scene name or overlay YAML (repeatable)")
@@ -136,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steady", required=True, help="steady_state.json")
     ap.add_argument("--out", required=True, help="output directory")
     args = ap.parse_args(argv)
-    cfg = load_config(*args.scene)
+    cfg = load_validated_or_exit(*args.scene)
     dem, out = Path(args.dem), Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     run(cfg, dem / "profile", dem / "run.json", args.steady, out / "profile_mean_velocity.csv",

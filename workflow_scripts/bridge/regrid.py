@@ -278,7 +278,7 @@ def run(cfg: Mapping, average_npz, steady_json, out_txt, fig_png) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from workflow_scripts.common.config import load_config
+    from workflow_scripts.common.validation import load_validated_or_exit
 
     ap = argparse.ArgumentParser(description="Keys bicubic regrid of the CG inlet velocity onto the FEM nodes.")
     ap.add_argument("--scene", action="append", default=[], help="scene name or overlay YAML (repeatable)")
@@ -286,7 +286,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steady", default=None, help="steady_state.json (for the throughput comparison)")
     ap.add_argument("--out", required=True, help="output inlet_velocity_dem.txt")
     args = ap.parse_args(argv)
-    cfg = load_config(*args.scene)
+    cfg = load_validated_or_exit(*args.scene)
     out = Path(args.out)
     md = run(cfg, args.average, args.steady, out, out.with_name("fig13_inlet_regrid.png"))
     print(f"wrote {out}: {md['n_targets']} nodes, {md['n_outside']} outside the CG square, policy {md['policy']}")

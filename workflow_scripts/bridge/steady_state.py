@@ -72,14 +72,14 @@ def run(cfg: Mapping, throughput_csv, run_json, out_json, out_csv, out_png) -> d
 
 
 def main(argv: list[str] | None = None) -> int:
-    from workflow_scripts.common.config import load_config
+    from workflow_scripts.common.validation import load_validated_or_exit
 
     ap = argparse.ArgumentParser(description="Steady state of a DEM run (Mazor Eq. 9).")
     ap.add_argument("--scene", action="append", default=[], help="scene name or overlay YAML (repeatable)")
     ap.add_argument("--dem", required=True, help="DEM output directory (throughput.csv, run.json)")
     ap.add_argument("--out", required=True, help="output directory")
     args = ap.parse_args(argv)
-    cfg = load_config(*args.scene)
+    cfg = load_validated_or_exit(*args.scene)
     dem, out = Path(args.dem), Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     try:
