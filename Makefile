@@ -70,7 +70,7 @@ validate: scene-file venv
 lint: venv
 	$(VENV)/bin/snakemake --lint --configfile config/scenes/$(SCENE).yaml
 	$(VENV)/bin/snakefmt --check Snakefile rules/
-	$(VENV)/bin/ruff check workflow_scripts tests bench
+	$(VENV)/bin/ruff check workflow_scripts tests bench scripts
 
 clean-results:
 	rm -rf results/$(SCENE) .snakemake/metadata

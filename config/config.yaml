@@ -366,3 +366,11 @@ johanson:
     screw_rpm_max: 96.0             # rpm
     points: 29                      # -, screw speeds per roll speed
     roll_rpm: [3.0, 6.0, 12.0]      # rpm, roll speeds (one curve each)
+
+# ----------------------------------------------------------------------------------------------
+# Where LIGGGHTS and FreeFEM run (docs/cluster.md). Changes no result: not a rerun trigger.
+software:
+  runtime: host                     # host: the Debian tools on PATH | podman: inside `image`
+  image: localhost/rollsim:bookworm # podman image, built by envs/build-images.sh
+  container: null                   # the rules' container: for --software-deployment-method apptainer
+                                    # (e.g. /path/to/rollsim.sif, built from the podman image, docs/cluster.md)

@@ -375,3 +375,41 @@ properties:
             items: {type: number, exclusiveMinimum: 0, maximum: 1000}
             default: [3.0, 6.0, 12.0]
             description: "rpm, roll speeds of the sweep (one curve each)"
+
+  software:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: >
+      where LIGGGHTS and FreeFEM run (workflow_scripts/common/runtime.py, docs/cluster.md); does not
+      change any result, so it is not part of the rerun triggers or of the sweep stage hashes
+    properties:
+      runtime: {enum: [host, podman], default: host,
+                description: "host: the tools on PATH; podman: inside software.image (podman run --runtime runc)"}
+      image: {type: string, pattern: "^[A-Za-z0-9][A-Za-z0-9._/:@-]*$", default: "localhost/rollsim:bookworm",
+              description: "podman image of software.runtime podman (built by envs/build-images.sh)"}
+      container:
+        type: ["string", "null"]
+        minLength: 1
+        default: null
+        description: >
+          the rules' container: for snakemake --software-deployment-method apptainer (a local .sif path or
+          docker://...); null = no container directive
+      podman:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          executable: {type: string, minLength: 1, default: podman}
+          oci_runtime: {type: ["string", "null"], default: runc, description: "podman --runtime (crun fails on Debian bookworm hosts like the reference one)"}
+          ulimits:
+            type: ["array", "null"]
+            items: {type: string, pattern: "^[a-z]+=-?[0-9]+(:-?[0-9]+)?$"}
+            default: null
+            description: "podman --ulimit values; null = this process's nofile and nproc (nproc capped at 32768)"
+          shm_size: {type: ["string", "null"], pattern: "^[0-9]+[bkmg]?$", default: "1g", description: "podman --shm-size (OpenMPI shared memory)"}
+          extra_args:
+            type: array
+            items: {type: string}
+            default: []
+            description: "further podman run arguments, before the image name"

@@ -22,6 +22,8 @@ rule bridge_steady_state:
         f"{BENCH}/bridge_steady_state.tsv"
     conda:
         "../envs/rollsim.yaml"
+    container:
+        CONTAINER
     threads: 1
     params:
         steady_state=config["steady_state"],
@@ -44,6 +46,8 @@ rule bridge_coarse_grain:
         f"{BENCH}/bridge_coarse_grain.tsv"
     conda:
         "../envs/rollsim.yaml"
+    container:
+        CONTAINER
     threads: 1
     params:
         grid={k: config["coarse_graining"][k] for k in ("nx", "ny", "side", "width_over_radius")},
@@ -69,6 +73,8 @@ rule bridge_phase_average:
         f"{BENCH}/bridge_phase_average.tsv"
     conda:
         "../envs/rollsim.yaml"
+    container:
+        CONTAINER
     threads: 1
     script:
         "../workflow_scripts/bridge/phase_average.py"
@@ -90,6 +96,8 @@ rule bridge_profile:
         f"{BENCH}/bridge_profile.tsv"
     conda:
         "../envs/rollsim.yaml"
+    container:
+        CONTAINER
     threads: 1
     params:
         stations=config["geometry"]["stations"],
@@ -115,6 +123,8 @@ rule bridge_regrid:
         f"{BENCH}/bridge_regrid.tsv"
     conda:
         "../envs/rollsim.yaml"
+    container:
+        CONTAINER
     threads: 1
     params:
         regrid=config["regrid"],

@@ -19,6 +19,9 @@ config.clear()
 config.update(_validated)
 
 SCENE = config["scene"]
+# Every rule's `container:` (software.container): a .sif path or docker:// URL, used only with
+# `snakemake --software-deployment-method apptainer` (docs/cluster.md); None = no container.
+CONTAINER = config["software"]["container"]
 SWEEP_TABLE = config["sweep"]["table"]
 # results/<scene>/ (or results/<scene>/<case>/ in a sweep); shareable stages (geometry, dem,
 # bridge) work in STAGE_DIR[...], which in a sweep is a folder named by the hash of the config

@@ -48,6 +48,8 @@ rule dem_run:
         f"{BENCH}/dem_run.tsv"
     conda:
         "../envs/rollsim.yaml"
+    container:
+        CONTAINER
     threads: config["dem"]["mpi_processes"]
     params:
         work=f"{DEM_DIR}_work",

@@ -14,6 +14,8 @@ rule feed_inlet:
         f"{BENCH}/feed_inlet.tsv"
     conda:
         "../envs/rollsim.yaml"
+    container:
+        CONTAINER
     params:
         feed=config["feed"],
         mesh=config["fem"]["mesh"],

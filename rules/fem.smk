@@ -27,6 +27,8 @@ rule fem_mass_balance:
         f"{BENCH}/fem_mass_balance.tsv"
     conda:
         "../envs/rollsim.yaml"
+    container:
+        CONTAINER
     params:
         fem=config["fem"],
         rolls=config["geometry"]["rolls"],
@@ -61,6 +63,8 @@ rule fem_solve:
         f"{BENCH}/fem_solve.tsv"
     conda:
         "../envs/rollsim.yaml"
+    container:
+        CONTAINER
     threads: 1
     params:
         fem=config["fem"],
@@ -99,6 +103,8 @@ rule fem_plots:
         f"{BENCH}/fem_plots.tsv"
     conda:
         "../envs/rollsim.yaml"
+    container:
+        CONTAINER
     script:
         "../workflow_scripts/fem/plots.py"
 

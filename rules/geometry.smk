@@ -37,6 +37,8 @@ rule geometry_dem:
         f"{BENCH}/geometry_dem.tsv"
     conda:
         "../envs/rollsim.yaml"
+    container:
+        CONTAINER
     threads: 1
     params:
         sets=["dem"],
@@ -56,6 +58,8 @@ rule geometry_fem:
         f"{BENCH}/geometry_fem.tsv"
     conda:
         "../envs/rollsim.yaml"
+    container:
+        CONTAINER
     threads: 1
     params:
         sets=["fem"],

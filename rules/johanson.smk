@@ -52,6 +52,8 @@ rule johanson_model:
         f"{BENCH}/johanson_model.tsv"
     conda:
         "../envs/rollsim.yaml"
+    container:
+        CONTAINER
     threads: 1
     params:
         # rerun triggers: everything the model reads
@@ -87,6 +89,8 @@ rule johanson_plots:
         f"{BENCH}/johanson_plots.tsv"
     conda:
         "../envs/rollsim.yaml"
+    container:
+        CONTAINER
     threads: 1
     script:
         "../workflow_scripts/johanson/plots.py"
@@ -111,6 +115,8 @@ rule johanson_crosscheck:
         f"{BENCH}/johanson_crosscheck.tsv"
     conda:
         "../envs/rollsim.yaml"
+    container:
+        CONTAINER
     threads: 1
     params:
         johanson=config["johanson"],

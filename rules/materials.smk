@@ -38,6 +38,8 @@ rule materials_die_freefem:
         f"{BENCH}/materials_die_freefem.tsv"
     conda:
         "../envs/rollsim.yaml"
+    container:
+        CONTAINER
     threads: 1
     params:
         die_check=config["materials"]["die_check"],
@@ -66,6 +68,8 @@ rule materials_report:
         f"{BENCH}/materials_report.tsv"
     conda:
         "../envs/rollsim.yaml"
+    container:
+        CONTAINER
     threads: 1
     params:
         materials=config["materials"],

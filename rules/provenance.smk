@@ -10,6 +10,8 @@ rule provenance_record:
         f"{RESULTS}/logs/provenance_record.log",
     conda:
         "../envs/rollsim.yaml"
+    container:
+        CONTAINER
     params:
         config=config,
     script:

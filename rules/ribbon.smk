@@ -20,6 +20,8 @@ rule ribbon_assemble:
         f"{BENCH}/ribbon_assemble.tsv"
     conda:
         "../envs/rollsim.yaml"
+    container:
+        CONTAINER
     params:
         ribbon=config["ribbon"],
         operation=config["operation"],

@@ -67,6 +67,8 @@ rule sweep_summary:
         f"results/{SCENE}/logs/sweep_summary.log",
     conda:
         "../envs/rollsim.yaml"
+    container:
+        CONTAINER
     params:
         cases=SWEEP_CASES,
         table=str(resolve_repo_path(SWEEP_TABLE)),

@@ -9,18 +9,20 @@ Contract shared by every FreeFEM stage:
   ``FF_LOADPATH=/usr/lib/freefem++`` (plugins load only from there on Debian, docs/method.md §10) and
   ``FF_INCLUDEPATH=<repo>/freefem`` (shared ``.idp`` includes). FreeFEM may exit 0 after a
   compile or runtime error, so the log is scanned as well as the exit status.
+* ``software.runtime`` (``cfg`` argument) decides whether FreeFEM runs on the host or in the
+  rollsim image (workflow_scripts/common/runtime.py, the one place that builds the command line).
 """
 from __future__ import annotations
 
 import math
 import os
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 from typing import Mapping
 
+from workflow_scripts.common import runtime
 from workflow_scripts.common.atomic import write_text_atomic
 from workflow_scripts.common.config import REPO_ROOT
 
@@ -66,28 +68,26 @@ def write_params_idp(path: str | Path, params: Mapping[str, object], header: str
     return write_text_atomic(path, "\n".join(lines) + "\n")
 
 
-def freefem_executable() -> str:
-    exe = shutil.which("FreeFem++")
-    if exe is None:
-        raise FreeFemError("FreeFem++ not found: install it with 'apt-get install freefem++ libfreefem++' "
-                           "(or run 'make setup')")
-    return exe
+def freefem_executable(cfg: Mapping | None = None) -> str:
+    return runtime.executable("FreeFem++", cfg, "install it with 'apt-get install freefem++ libfreefem++' "
+                              "(or run 'make setup')", error=FreeFemError)
 
 
 def run_freefem(script: str | Path, workdir: str | Path, log: str | Path | None = None,
                 args: list[str] | None = None, timeout: float | None = None,
-                echo: bool = False) -> str:
+                echo: bool = False, cfg: Mapping | None = None) -> str:
     """Run ``FreeFem++ script`` in ``workdir``; return its output, raise FreeFemError on failure.
 
-    ``echo`` streams FreeFEM's output to stdout while it runs (progress on long solves).
+    ``echo`` streams FreeFEM's output to stdout while it runs (progress on long solves); ``cfg``
+    (a config or its ``software`` block) says where FreeFEM runs (host by default).
     """
     script = Path(script).resolve()
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
-    env = dict(os.environ)
-    env["FF_LOADPATH"] = FF_LOADPATH
-    env["FF_INCLUDEPATH"] = str(FREEFEM_DIR)
-    cmd = [freefem_executable(), "-nw", "-ne", "-v", "0", str(script)] + list(args or [])
+    ff_env = {"FF_LOADPATH": FF_LOADPATH, "FF_INCLUDEPATH": str(FREEFEM_DIR)}
+    env = {**os.environ, **ff_env}
+    cmd = [freefem_executable(cfg), "-nw", "-ne", "-v", "0", str(script)] + list(args or [])
+    cmd = runtime.wrap(cmd, cfg, cwd=workdir, env=ff_env, mounts=[script.parent])
     proc = subprocess.Popen(cmd, cwd=workdir, env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, bufsize=1)
     chunks = []

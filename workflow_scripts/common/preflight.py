@@ -36,12 +36,17 @@ class PreflightError(RuntimeError):
 
 
 def tools_needed(rules: Iterable[str], cfg: Mapping) -> dict[str, list[str]]:
-    """{executable: [planned rules that start it]} for the planned ``rules``."""
+    """{executable: [planned rules that start it]} for the planned ``rules``; under
+    ``software.runtime: podman`` the solvers are in the image and podman is what must be on PATH."""
     need: dict[str, list[str]] = {}
+    in_image = (cfg.get("software") or {}).get("runtime", "host") == "podman"
+    podman = ((cfg.get("software") or {}).get("podman") or {}).get("executable", "podman")
     for rule in sorted(set(rules)):
         tools = list(RULE_TOOLS.get(rule, ()))
         if rule == "dem_run" and int(cfg.get("dem", {}).get("mpi_processes", 1)) > 1:
             tools.append("mpirun")
+        if in_image and tools:
+            tools = [podman]
         for tool in tools:
             need.setdefault(tool, []).append(rule)
     return need
@@ -51,7 +56,9 @@ def missing_tools(rules: Iterable[str], cfg: Mapping, path: str | None = None) -
     out = []
     for tool, users in tools_needed(rules, cfg).items():
         if shutil.which(tool, path=path) is None:
-            out.append(f"{tool} not found on PATH, needed by {', '.join(users)}: {TOOL_HINTS[tool]}")
+            hint = TOOL_HINTS.get(tool, "apt-get install podman runc, then envs/build-images.sh "
+                                        "(software.runtime: podman), or set software.runtime: host")
+            out.append(f"{tool} not found on PATH, needed by {', '.join(users)}: {hint}")
     return out
 
 

@@ -1,6 +1,13 @@
-"""Version probes of the external tools, one place for all of them (provenance, run records)."""
+"""Version probes of the external tools, one place for all of them (provenance, run records).
+
+``cfg`` (optional): a config whose ``software.runtime`` says where the tools run; under podman
+the probe runs inside ``software.image`` (workflow_scripts/common/runtime.py).
+"""
 import re
 import subprocess
+from typing import Mapping
+
+from workflow_scripts.common.runtime import probe_command
 
 
 def _output(cmd: list[str], timeout: float = 30) -> str:
@@ -12,21 +19,21 @@ def _output(cmd: list[str], timeout: float = 30) -> str:
         return ""
 
 
-def liggghts_version() -> str:
+def liggghts_version(cfg: Mapping | None = None) -> str:
     """The version LIGGGHTS prints for ``-h`` (e.g. '3.8.0'), or 'not installed'."""
-    m = re.search(r"LIGGGHTS \(Version ([^,)]+)", _output(["liggghts", "-h"]))
+    m = re.search(r"LIGGGHTS \(Version ([^,)]+)", _output(probe_command(["liggghts", "-h"], cfg), timeout=120))
     return m.group(1).strip() if m else "not installed"
 
 
-def freefem_version() -> str:
+def freefem_version(cfg: Mapping | None = None) -> str:
     """The version FreeFEM prints when run without a script (the Debian 4.11 package says 4.9)."""
-    m = re.search(r"version\s+([0-9.]+)", _output(["FreeFem++"]))
+    m = re.search(r"version\s+([0-9.]+)", _output(probe_command(["FreeFem++"], cfg), timeout=120))
     return m.group(1) if m else "not installed"
 
 
-def debian_package_version(name: str) -> str:
+def debian_package_version(name: str, cfg: Mapping | None = None) -> str:
     """The installed version of Debian package ``name``, or 'not installed'."""
-    out = _output(["dpkg-query", "-W", "-f=${Version}", name]).strip()
+    out = _output(probe_command(["dpkg-query", "-W", "-f=${Version}", name], cfg), timeout=120).strip()
     return out if out and "no packages" not in out else "not installed"
 
 

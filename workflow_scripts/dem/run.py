@@ -22,7 +22,9 @@ during it (fix check/timestep/gran); lost particles / inserted > dem.guards.max_
 max overlap / r_min > dem.guards.max_overlap_ratio stop the run with a DemRunError.
 
 MPI: ``processes`` > 1 runs ``mpirun -np N``; as root, ``--allow-run-as-root`` is added (OpenMPI
-refuses root otherwise; containers and CI run as root here).
+refuses root otherwise; containers and CI run as root here). In a Snakemake job N follows the
+allocation (:func:`mpi_processes`: SLURM_NTASKS, the rule's ``tasks`` resource, else its threads).
+Where LIGGGHTS runs (host or the podman image) is ``software.runtime`` (common/runtime.py).
 
 Standalone: ``python -m workflow_scripts.dem.run --scene ci --geometry results/ci/geometry
 --work results/ci/dem_work --out results/ci/dem``.
@@ -41,6 +43,7 @@ from typing import Mapping
 
 import numpy as np
 
+from workflow_scripts.common import runtime
 from workflow_scripts.common.atomic import write_text_atomic
 from workflow_scripts.common.entry import run_stage
 from workflow_scripts.common.tools import liggghts_version
@@ -129,16 +132,41 @@ def _die_with_parent() -> None:
     os.setsid()
 
 
-def liggghts_command(input_file: str, processes: int) -> list[str]:
-    exe = shutil.which("liggghts")
-    if exe is None:
-        raise DemRunError("liggghts not found: install it with 'apt-get install liggghts' (or 'make setup')")
-    cmd = [exe, "-in", input_file]
+def liggghts_command(input_file: str, processes: int, cfg: Mapping | None = None,
+                     cwd: str | Path = ".", extra: list[str] | None = None) -> list[str]:
+    """The LIGGGHTS command line, started from ``cwd`` (the work directory), on the host or in the
+    image after ``software.runtime`` (workflow_scripts/common/runtime.py)."""
+    exe = runtime.executable("liggghts", cfg, "install it with 'apt-get install liggghts' (or 'make setup')",
+                             error=DemRunError)
+    cmd = [exe, "-in", input_file] + list(extra or [])
     if processes > 1:
         mpi = ["mpirun"] + (["--allow-run-as-root"] if hasattr(os, "geteuid") and os.geteuid() == 0 else [])
         cmd = mpi + ["-np", str(processes)] + cmd
-    stdbuf = shutil.which("stdbuf")
-    return ([stdbuf, "-o0", "-e0"] if stdbuf else []) + cmd   # docs/method.md §10: unbuffered, or errors are lost
+    in_image = runtime.settings(cfg)["runtime"] != "host"
+    stdbuf = "stdbuf" if in_image else shutil.which("stdbuf")   # coreutils is in the image
+    cmd = ([stdbuf, "-o0", "-e0"] if stdbuf else []) + cmd   # docs/method.md §10: unbuffered, or errors are lost
+    return runtime.wrap(cmd, cfg, cwd=cwd)
+
+
+def mpi_processes(threads: int, resources=None, environ: Mapping[str, str] | None = None) -> tuple[int, str]:
+    """LIGGGHTS MPI ranks and where the number came from, in this order:
+
+    1. ``SLURM_NTASKS`` (a job started by sbatch/salloc with --ntasks): the allocation's tasks;
+    2. the rule's ``tasks`` resource (the Slurm profile, profiles/slurm/config.yaml, sets it; the
+       executor plugin asks sbatch for that many tasks but removes SLURM_NTASKS from the job's
+       environment before it starts the rule);
+    3. the rule's threads (``dem.mpi_processes``): every local run.
+    """
+    environ = os.environ if environ is None else environ
+    ntasks = environ.get("SLURM_NTASKS")
+    if ntasks and ntasks.isdigit() and int(ntasks) >= 1:
+        return int(ntasks), "SLURM_NTASKS"
+    tasks = None
+    if resources is not None:
+        tasks = resources.get("tasks") if isinstance(resources, Mapping) else getattr(resources, "tasks", None)
+    if isinstance(tasks, (int, float)) and not isinstance(tasks, bool) and int(tasks) >= 1:
+        return int(tasks), "resources.tasks"
+    return max(int(threads), 1), "threads"
 
 
 def run_liggghts(cfg: Mapping, p: Mapping, work: Path, processes: int = 1, echo=print,
@@ -165,7 +193,7 @@ def run_liggghts(cfg: Mapping, p: Mapping, work: Path, processes: int = 1, echo=
     text = DI.render_input(cfg, p, p["paths"], start, restart_file=restart, data_file="prefill.data",
                            record_file=f"record.{start}.txt", end_step=end)
     write_text_atomic(work / f"in.{start}.liggghts", text)
-    cmd = liggghts_command(f"in.{start}.liggghts", processes) + ["-log", f"log.{start}.liggghts"]
+    cmd = liggghts_command(f"in.{start}.liggghts", processes, cfg, cwd=work, extra=["-log", f"log.{start}.liggghts"])
     echo(f"dem: {'resuming from step ' + str(start) if start else 'starting'}; {' '.join(cmd)}")
     guards = cfg["dem"]["guards"]
     t0 = time.time()
@@ -263,7 +291,7 @@ def run_dem(cfg: Mapping, geometry_dir: Path, work: Path, out: Path, processes: 
     nproc = int(processes if processes is not None else cfg["dem"]["mpi_processes"])
     run_liggghts(cfg, p, work, nproc, echo=echo, end_step=end_step)
     walls = [float(line.split()[2]) for line in (work / "wall_times.txt").read_text().splitlines() if line.strip()]
-    return DP.publish(cfg, p, work, out, wall_time=sum(walls), processes=nproc, version=liggghts_version())
+    return DP.publish(cfg, p, work, out, wall_time=sum(walls), processes=nproc, version=liggghts_version(cfg))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -302,8 +330,10 @@ def from_snakemake(smk) -> None:
             log.flush()
             print(msg, flush=True)
 
+        nproc, source = mpi_processes(smk.threads, smk.resources)
+        echo(f"dem: {nproc} MPI process(es) (from {source}); runtime {runtime.settings(smk.config)['runtime']}")
         run_dem(dict(smk.config), Path(smk.input.geometry).parent.parent, Path(smk.params.work),
-                Path(smk.output.run_json).parent, processes=smk.threads, echo=echo)
+                Path(smk.output.run_json).parent, processes=nproc, echo=echo)
 
 
 if __name__ == "__main__":

@@ -504,7 +504,7 @@ def run_fem2d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
     (run_dir / "vtk").mkdir(parents=True)
     write_params_idp(run_dir / "params.idp", params, header=f"rollsim FEM, scene {cfg.get('scene', '?')}")
     t0 = time.perf_counter()
-    run_freefem(SCRIPT_2D, run_dir, log=log, echo=echo)
+    run_freefem(SCRIPT_2D, run_dir, log=log, echo=echo, cfg=cfg)
     wall = time.perf_counter() - t0
     summary = convert_outputs(run_dir, out_dir, params, balance, wall)
     vtk_out = out_dir / "vtk"

@@ -249,7 +249,7 @@ def run_fem3d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
     write_params_idp(run_dir / "params.idp", params, header=f"rollsim 3-D FEM, scene {cfg.get('scene', '?')}")
     write_element_idp(run_dir / "velocity_element.idp", element)
     t0 = time.perf_counter()
-    run_freefem(SCRIPT_3D, run_dir, log=log, echo=echo)
+    run_freefem(SCRIPT_3D, run_dir, log=log, echo=echo, cfg=cfg)
     wall = time.perf_counter() - t0
     threshold = float(cfg["fem"]["output"]["slip_threshold"])
     summary = convert_outputs(run_dir, out_dir, params, balance, wall, element, threshold)

@@ -58,7 +58,7 @@ def die_freefem_params(mat: dpc.Material, die: Mapping, output: str) -> dict:
 
 
 def run_die_freefem(mat: dpc.Material, die: Mapping, csv_out: str | Path, log: str | Path | None = None,
-                    workdir: str | Path | None = None) -> pd.DataFrame:
+                    workdir: str | Path | None = None, cfg: Mapping | None = None) -> pd.DataFrame:
     """Run the FreeFEM closed-die case; returns its table (also written to csv_out)."""
     csv_out = Path(csv_out).resolve()
     workdir = Path(workdir) if workdir else csv_out.parent / "freefem_die"
@@ -66,7 +66,7 @@ def run_die_freefem(mat: dpc.Material, die: Mapping, csv_out: str | Path, log: s
     raw = "die_raw.csv"
     write_params_idp(workdir / "params.idp", die_freefem_params(mat, die, raw),
                      header=f"closed-die verification of {mat.name}")
-    run_freefem(DIE_SCRIPT, workdir, log=log)
+    run_freefem(DIE_SCRIPT, workdir, log=log, cfg=cfg)   # cfg: software.runtime (host by default)
     table = pd.read_csv(workdir / raw)
     if table.empty or table.isna().any().any():
         raise RuntimeError(f"FreeFEM die case wrote an empty or NaN table: {workdir / raw}")

@@ -24,14 +24,14 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     cfg = load_validated_or_exit(*([args.scene] if args.scene else []))
     mat = dpc.load_material(material_path(cfg))
-    run_die_freefem(mat, die_settings(cfg), Path(args.out) / "die_freefem.csv", log=args.log)
+    run_die_freefem(mat, die_settings(cfg), Path(args.out) / "die_freefem.csv", log=args.log, cfg=cfg)
     return 0
 
 
 def from_snakemake(smk) -> None:
     mat = dpc.load_material(material_path(smk.config))
     run_die_freefem(mat, die_settings(smk.config), smk.output.table, log=smk.log[0],
-                    workdir=Path(smk.output.table).parent / "freefem_die")
+                    workdir=Path(smk.output.table).parent / "freefem_die", cfg=smk.config)
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ import yaml
 from workflow_scripts.common.atomic import write_json_atomic, write_text_atomic
 from workflow_scripts.common.config import REPO_ROOT
 from workflow_scripts.common.entry import run_stage
+from workflow_scripts.common.runtime import settings as runtime_settings
 from workflow_scripts.common.tools import (
     debian_package_version,
     freefem_version,
@@ -40,9 +41,11 @@ def collect_versions(cfg: Mapping) -> dict:
     return {
         "scene": cfg["scene"],
         "seed": int(cfg["seed"]),
-        "liggghts": liggghts_version(),
-        "freefem": freefem_version(),
-        "debian_packages": {n: debian_package_version(n) for n in ("liggghts", "freefem++", "libfreefem++")},
+        "liggghts": liggghts_version(cfg),
+        "freefem": freefem_version(cfg),
+        "debian_packages": {n: debian_package_version(n, cfg) for n in ("liggghts", "freefem++", "libfreefem++")},
+        # where the solvers ran (software.runtime: host, or the podman image)
+        "software_runtime": {k: v for k, v in runtime_settings(cfg).items() if k in ("runtime", "image", "container")},
         "python": platform.python_version(),
         "python_packages": pkgs,
         "git": git_state(REPO_ROOT),
