@@ -1,0 +1,134 @@
+#!/usr/bin/env bash
+# The ci scene through the Slurm profile (profiles/slurm) on a one-node Slurm on this machine:
+#   1. installs munge + slurm-wlm from Debian if missing (root, apt-get),
+#   2. writes a private slurm.conf for this host under $SLURM_DIR (SLURM_CONF points every Slurm
+#      command and daemon at it; /etc/slurm is not touched), starts munged (unless one runs),
+#      slurmctld and slurmd,
+#   3. runs the ci scene (with dem.mpi_processes 2 = the profile's DEM `tasks`) locally into
+#      $OUT/local (skipped when up to date) and through the executor into $OUT/slurm,
+#   4. compares the key outputs (DEM, bridge, FEM, ribbon) of the two runs, prints the job list
+#      (squeue while the jobs age out, the jobcomp log: accounting is off, there is no slurmdbd),
+#   5. stops the daemons it started (by pid).
+#   scripts/slurm-localhost.sh [OUT]       # default OUT=/var/tmp/rollsim-slurm-ci
+# Environment: PYTHON (venv with snakemake + snakemake-executor-plugin-slurm; default
+# <repo>/.venv/bin/python), SLURM_DIR (default $OUT/slurm-state), KEEP_SLURM=1 leaves Slurm running.
+# Takes about 10 min on a 2-core VM (local run ~4 min, Slurm run ~5 min).
+set -euo pipefail
+repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+OUT="$(realpath -m "${1:-/var/tmp/rollsim-slurm-ci}")"
+PYTHON="${PYTHON:-$repo/.venv/bin/python}"
+SLURM_DIR="$(realpath -m "${SLURM_DIR:-$OUT/slurm-state}")"
+NICE=(nice -n 19 ionice -c3)
+export PYTHONPATH="$repo${PYTHONPATH:+:$PYTHONPATH}"
+say() { echo "slurm-localhost: $*"; }
+
+# ---- 1. packages
+if ! command -v slurmctld >/dev/null || ! command -v slurmd >/dev/null || ! command -v munged >/dev/null; then
+  [[ "$(id -u)" == 0 ]] || { say "needs root to install munge slurm-wlm (apt-get)"; exit 1; }
+  say "installing munge slurm-wlm"
+  apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive "${NICE[@]}" apt-get install -y -qq munge slurm-wlm >/dev/null
+fi
+"$PYTHON" -c "import snakemake_executor_plugin_slurm" 2>/dev/null || {
+  say "snakemake-executor-plugin-slurm missing in $PYTHON: pip install -r envs/requirements.txt -c envs/requirements.lock"; exit 1; }
+
+# ---- 2. configuration and daemons
+mkdir -p "$SLURM_DIR"/{state,spool} "$OUT"
+host="$(hostname -s)"
+# this node as slurmd sees it, memory reduced by 10 % for the OS and the other users of the machine
+node="$(slurmd -C | head -1)"
+cpus="$(sed -n 's/.*CPUs=\([0-9]*\).*/\1/p' <<<"$node")"
+mem="$(sed -n 's/.*RealMemory=\([0-9]*\).*/\1/p' <<<"$node")"
+mem=$(( mem * 9 / 10 ))
+export SLURM_CONF="$SLURM_DIR/slurm.conf"
+cat > "$SLURM_CONF" <<CONF
+# one-node Slurm for scripts/slurm-localhost.sh (rollsim); generated, do not edit
+ClusterName=rollsim-localhost
+SlurmctldHost=$host
+SlurmctldPort=16817
+SlurmdPort=16818
+SlurmUser=root
+SlurmdUser=root
+AuthType=auth/munge
+StateSaveLocation=$SLURM_DIR/state
+SlurmdSpoolDir=$SLURM_DIR/spool
+SlurmctldPidFile=$SLURM_DIR/slurmctld.pid
+SlurmdPidFile=$SLURM_DIR/slurmd.pid
+SlurmctldLogFile=$SLURM_DIR/slurmctld.log
+SlurmdLogFile=$SLURM_DIR/slurmd.log
+# no cgroups in a container host: process tracking by /proc, no task confinement
+ProctrackType=proctrack/linuxproc
+TaskPlugin=task/none
+MpiDefault=none
+SelectType=select/cons_tres
+SelectTypeParameters=CR_Core_Memory
+# no slurmdbd: no accounting (sacct has nothing), the job list goes to the jobcomp text log
+AccountingStorageType=accounting_storage/none
+JobAcctGatherType=jobacct_gather/none
+JobCompType=jobcomp/filetxt
+JobCompLoc=$SLURM_DIR/jobcomp.log
+# finished jobs stay in squeue for 10 min: the executor's status command is squeue
+MinJobAge=600
+ReturnToService=2
+SlurmdTimeout=60
+NodeName=$host CPUs=$cpus RealMemory=$mem State=UNKNOWN
+PartitionName=local Nodes=$host Default=YES MaxTime=INFINITE State=UP
+CONF
+
+started=()
+if ! pgrep -x munged >/dev/null; then
+  install -d -o munge -g munge -m 0755 /run/munge
+  [[ -s /etc/munge/munge.key ]] || { mungekey --create 2>/dev/null || /usr/sbin/create-munge-key -f; }
+  runuser -u munge -- /usr/sbin/munged          # daemonizes; its pid is in /run/munge/munged.pid
+  for i in $(seq 10); do [[ -s /run/munge/munged.pid ]] && break; sleep 0.5; done
+  started+=("munged:$(cat /run/munge/munged.pid)")
+fi
+munge -n | unmunge >/dev/null || { say "munge does not work"; exit 1; }
+for pidfile in "$SLURM_DIR"/slurmctld.pid "$SLURM_DIR"/slurmd.pid; do    # a previous run of this script
+  [[ -s "$pidfile" ]] && kill "$(cat "$pidfile")" 2>/dev/null && sleep 2 || true
+done
+slurmctld -c -f "$SLURM_CONF"
+slurmd -f "$SLURM_CONF"
+sleep 3
+started+=("slurmctld:$(cat "$SLURM_DIR/slurmctld.pid")" "slurmd:$(cat "$SLURM_DIR/slurmd.pid")")
+stop() {
+  [[ "${KEEP_SLURM:-0}" == 1 ]] && { say "Slurm left running (SLURM_CONF=$SLURM_CONF): ${started[*]}"; return; }
+  for entry in "${started[@]}"; do
+    say "stopping ${entry%%:*} (pid ${entry##*:})"
+    kill "${entry##*:}" 2>/dev/null || true
+  done
+}
+trap stop EXIT
+for i in $(seq 30); do
+  sinfo -h -o "%t" 2>/dev/null | grep -q idle && break
+  scontrol update nodename="$host" state=resume 2>/dev/null || true
+  sleep 2
+done
+sinfo
+say "test job: $(srun -N1 -n1 hostname)"
+
+# ---- 3. the ci scene, locally and through the executor
+printf 'dem: {mpi_processes: 2}\n' > "$OUT/mpi2.yaml"
+common=(-s "$repo/Snakefile" --configfile "$repo/config/scenes/ci.yaml" "$OUT/mpi2.yaml" --printshellcmds)
+t0=$(date +%s)
+"${NICE[@]}" "$PYTHON" -m snakemake "${common[@]}" --directory "$OUT/local" --cores 2 > "$OUT/local.log" 2>&1 \
+  || { say "local run failed, see $OUT/local.log"; exit 1; }
+t_local=$(( $(date +%s) - t0 ))
+t0=$(date +%s)
+"${NICE[@]}" "$PYTHON" -m snakemake "${common[@]}" --directory "$OUT/slurm" --profile "$repo/profiles/slurm" \
+  --slurm-no-account --slurm-status-command squeue --jobs 2 > "$OUT/slurm.log" 2>&1 \
+  || { say "Slurm run failed, see $OUT/slurm.log and $OUT/slurm/.snakemake/slurm_logs"; exit 1; }
+t_slurm=$(( $(date +%s) - t0 ))
+say "wall time: local run $t_local s (may be 0 when already done), Slurm run $t_slurm s"
+
+# ---- 4. outputs and job list
+grep -h "MPI process" "$OUT/slurm/results/ci/logs/dem_run.log" | tail -1 || true
+"$PYTHON" "$repo/scripts/compare_results.py" "$OUT/local/results/ci" "$OUT/slurm/results/ci" --json "$OUT/compare.json" \
+  --require-identical "dem/throughput.csv" "dem/counts.csv" "bridge/*" "fem/summary.json" "ribbon/*" \
+  && say "key outputs identical to the local run" || say "key outputs DIFFER from the local run (see above)"
+say "squeue (finished jobs stay listed for MinJobAge = 600 s):"
+squeue -t all -o "%.8i %.40j %.10T %.10M %.4C %.6D %R" || true
+say "job completion log ($SLURM_DIR/jobcomp.log):"
+awk '{for (i = 1; i <= NF; i++) if ($i ~ /^(JobId|Name|JobState|StartTime|EndTime|ProcCnt|NodeCnt)=/) printf "%s ", $i; print ""}' \
+  "$SLURM_DIR/jobcomp.log" | tee "$OUT/jobs.txt"
+sacct >/dev/null 2>&1 || say "(sacct: no accounting storage, as configured)"
