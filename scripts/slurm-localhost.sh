@@ -4,15 +4,19 @@
 #   2. writes a private slurm.conf for this host under $SLURM_DIR (SLURM_CONF points every Slurm
 #      command and daemon at it; /etc/slurm is not touched), starts munged (unless one runs),
 #      slurmctld and slurmd,
-#   3. runs the ci scene (with dem.mpi_processes 2 = the profile's DEM `tasks`) locally into
-#      $OUT/local (skipped when up to date) and through the executor into $OUT/slurm,
+#   3. runs the ci scene locally into $OUT/local (skipped when up to date, or REFERENCE given) and
+#      through the executor into $OUT/slurm, both with TASKS MPI ranks for the DEM
+#      (dem.mpi_processes locally, the profile's `tasks` resource on Slurm),
 #   4. compares the key outputs (DEM, bridge, FEM, ribbon) of the two runs, prints the job list
 #      (squeue while the jobs age out, the jobcomp log: accounting is off, there is no slurmdbd),
 #   5. stops the daemons it started (by pid).
 #   scripts/slurm-localhost.sh [OUT]       # default OUT=/var/tmp/rollsim-slurm-ci
 # Environment: PYTHON (venv with snakemake + snakemake-executor-plugin-slurm; default
-# <repo>/.venv/bin/python), SLURM_DIR (default $OUT/slurm-state), KEEP_SLURM=1 leaves Slurm running.
-# Takes about 10 min on a 2-core VM (local run ~4 min, Slurm run ~5 min).
+# <repo>/.venv/bin/python), SLURM_DIR (default $OUT/slurm-state), KEEP_SLURM=1 leaves Slurm running,
+# TASKS (DEM MPI ranks, default 2 as the profile; on a 2-core VM 2 ranks make the ci DEM ~3x slower),
+# REFERENCE (an existing local results/ci folder of the same config to compare with, e.g. the host run
+# of scripts/podman-ci.sh for TASKS=1; waited for if still running).
+# Takes about 2 x 4 min on an idle 2-core VM with TASKS=1 (local run, Slurm run).
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 OUT="$(realpath -m "${1:-/var/tmp/rollsim-slurm-ci}")"
@@ -41,6 +45,12 @@ cpus="$(sed -n 's/.*CPUs=\([0-9]*\).*/\1/p' <<<"$node")"
 mem="$(sed -n 's/.*RealMemory=\([0-9]*\).*/\1/p' <<<"$node")"
 mem=$(( mem * 9 / 10 ))
 export SLURM_CONF="$SLURM_DIR/slurm.conf"
+# The executor removes SLURM_CONF (every SLURM_* but the job id) from a job's environment, so the
+# commands inside a job look in /etc/slurm: link the file there unless the host has its own.
+etc_link=""
+if [[ ! -e /etc/slurm/slurm.conf ]]; then
+  mkdir -p /etc/slurm && ln -s "$SLURM_CONF" /etc/slurm/slurm.conf && etc_link=/etc/slurm/slurm.conf
+fi
 cat > "$SLURM_CONF" <<CONF
 # one-node Slurm for scripts/slurm-localhost.sh (rollsim); generated, do not edit
 ClusterName=rollsim-localhost
@@ -93,6 +103,7 @@ sleep 3
 started+=("slurmctld:$(cat "$SLURM_DIR/slurmctld.pid")" "slurmd:$(cat "$SLURM_DIR/slurmd.pid")")
 stop() {
   [[ "${KEEP_SLURM:-0}" == 1 ]] && { say "Slurm left running (SLURM_CONF=$SLURM_CONF): ${started[*]}"; return; }
+  [[ -n "$etc_link" && -L "$etc_link" ]] && rm -f "$etc_link"
   for entry in "${started[@]}"; do
     say "stopping ${entry%%:*} (pid ${entry##*:})"
     kill "${entry##*:}" 2>/dev/null || true
@@ -108,22 +119,32 @@ sinfo
 say "test job: $(srun -N1 -n1 hostname)"
 
 # ---- 3. the ci scene, locally and through the executor
-printf 'dem: {mpi_processes: 2}\n' > "$OUT/mpi2.yaml"
-common=(-s "$repo/Snakefile" --configfile "$repo/config/scenes/ci.yaml" "$OUT/mpi2.yaml" --printshellcmds)
-t0=$(date +%s)
-"${NICE[@]}" "$PYTHON" -m snakemake "${common[@]}" --directory "$OUT/local" --cores 2 > "$OUT/local.log" 2>&1 \
-  || { say "local run failed, see $OUT/local.log"; exit 1; }
-t_local=$(( $(date +%s) - t0 ))
+TASKS="${TASKS:-2}"
+printf 'dem: {mpi_processes: %s}\n' "$TASKS" > "$OUT/mpi.yaml"
+common=(-s "$repo/Snakefile" --configfile "$repo/config/scenes/ci.yaml" "$OUT/mpi.yaml" --printshellcmds)
+t_local=0
+if [[ -n "${REFERENCE:-}" ]]; then
+  ref="$(realpath -m "$REFERENCE")"
+else
+  ref="$OUT/local/results/ci"
+  t0=$(date +%s)
+  "${NICE[@]}" "$PYTHON" -m snakemake "${common[@]}" --directory "$OUT/local" --cores 2 > "$OUT/local.log" 2>&1 \
+    || { say "local run failed, see $OUT/local.log"; exit 1; }
+  t_local=$(( $(date +%s) - t0 ))
+fi
 t0=$(date +%s)
 "${NICE[@]}" "$PYTHON" -m snakemake "${common[@]}" --directory "$OUT/slurm" --profile "$repo/profiles/slurm" \
-  --slurm-no-account --slurm-status-command squeue --jobs 2 > "$OUT/slurm.log" 2>&1 \
+  --slurm-no-account --slurm-status-command squeue --jobs 2 --set-resources "dem_run:tasks=$TASKS" \
+  > "$OUT/slurm.log" 2>&1 \
   || { say "Slurm run failed, see $OUT/slurm.log and $OUT/slurm/.snakemake/slurm_logs"; exit 1; }
 t_slurm=$(( $(date +%s) - t0 ))
-say "wall time: local run $t_local s (may be 0 when already done), Slurm run $t_slurm s"
+say "wall time: Slurm run $t_slurm s; local run $t_local s (0: REFERENCE or already done)"
+for i in $(seq 360); do [[ -s "$ref/ribbon/ribbon_map.csv" && -s "$ref/fem/summary.json" ]] && break
+  (( i == 1 )) && say "waiting for the reference run in $ref"; sleep 10; done
 
 # ---- 4. outputs and job list
 grep -h "MPI process" "$OUT/slurm/results/ci/logs/dem_run.log" | tail -1 || true
-"$PYTHON" "$repo/scripts/compare_results.py" "$OUT/local/results/ci" "$OUT/slurm/results/ci" --json "$OUT/compare.json" \
+"$PYTHON" "$repo/scripts/compare_results.py" "$ref" "$OUT/slurm/results/ci" --json "$OUT/compare.json" \
   --require-identical "dem/throughput.csv" "dem/counts.csv" "bridge/*" "fem/summary.json" "ribbon/*" \
   && say "key outputs identical to the local run" || say "key outputs DIFFER from the local run (see above)"
 say "squeue (finished jobs stay listed for MinJobAge = 600 s):"

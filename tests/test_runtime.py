@@ -180,3 +180,16 @@ def test_every_rule_has_the_container_directive():
     for smk in (REPO_ROOT / "rules").glob("*.smk"):
         text = smk.read_text()
         assert text.count('conda:\n        "../envs/rollsim.yaml"') == text.count("container:\n        CONTAINER"), smk
+
+
+def test_slurm_mpi_environment_rebuilt_for_mpirun():
+    """The Slurm executor strips SLURM_* but the job id; mpirun needs the node list and tasks."""
+    assert dem_run.slurm_mpi_environment(2, {}) == {}                                   # not in Slurm
+    assert dem_run.slurm_mpi_environment(1, {"SLURM_JOB_ID": "7"}) == {}                # no mpirun
+    assert dem_run.slurm_mpi_environment(2, {"SLURM_JOB_ID": "7", "SLURM_NODELIST": "n1"}) == {}
+    line = "JobId=7 JobName=x NumNodes=2 NumCPUs=8 NumTasks=8 CPUs/Task=1 NodeList=n[1-2] BatchHost=n1"
+    env = dem_run.slurm_mpi_environment(8, {"SLURM_JOB_ID": "7"}, query=lambda job: line)
+    assert env["SLURM_NODELIST"] == "n[1-2]" and env["SLURM_TASKS_PER_NODE"] == "4(x2)"
+    assert env["SLURM_NNODES"] == "2" and env["SLURM_NTASKS"] == "8"
+    env = dem_run.slurm_mpi_environment(2, {"SLURM_JOB_ID": "7"}, query=lambda job: "")   # scontrol failed
+    assert env["SLURM_TASKS_PER_NODE"] == "2" and env["SLURM_NNODES"] == "1"

@@ -35,6 +35,7 @@ import os
 import re
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -169,6 +170,43 @@ def mpi_processes(threads: int, resources=None, environ: Mapping[str, str] | Non
     return max(int(threads), 1), "threads"
 
 
+def slurm_mpi_environment(processes: int, environ: Mapping[str, str] | None = None,
+                          query=None) -> dict[str, str]:
+    """Variables OpenMPI's Slurm support needs, when a Slurm job's environment lacks them.
+
+    snakemake-executor-plugin-slurm starts a job's rule with every SLURM_* variable removed but the
+    job id; Debian's OpenMPI then sees a Slurm job (SLURM_JOBID) without SLURM_NODELIST /
+    SLURM_TASKS_PER_NODE and mpirun aborts ("the SLURM resource allocator expects to find ...").
+    They are rebuilt from ``scontrol show job -o <id>`` (``query``: a function returning that line,
+    for tests), or, if scontrol cannot be asked, for one node: this host with ``processes`` tasks.
+    Outside Slurm, or with the variables present, nothing is changed ({}).
+    """
+    environ = os.environ if environ is None else environ
+    job = environ.get("SLURM_JOB_ID") or environ.get("SLURM_JOBID")
+    if not job or processes <= 1 or environ.get("SLURM_NODELIST"):
+        return {}
+    line = ""
+    try:
+        line = query(job) if query else subprocess.run(["scontrol", "show", "job", "-o", job], capture_output=True,
+                                                      text=True, timeout=30).stdout
+    except (OSError, subprocess.SubprocessError):
+        line = ""
+    fields = dict(f.split("=", 1) for f in line.split() if "=" in f)
+    nodes = fields.get("NodeList") if fields.get("NodeList") not in (None, "", "(null)") else None
+    nnodes = int(fields["NumNodes"]) if fields.get("NumNodes", "").isdigit() else 1
+    ntasks = int(fields["NumTasks"]) if fields.get("NumTasks", "").isdigit() else processes
+    if nodes is None:                       # no scontrol (e.g. no slurm.conf in the job's view): one node
+        nodes, nnodes, ntasks = socket.gethostname().split(".")[0], 1, processes
+    if nnodes == 1:
+        per_node = str(ntasks)
+    elif ntasks % nnodes == 0:
+        per_node = f"{ntasks // nnodes}(x{nnodes})"
+    else:                                   # uneven: let OpenMPI count the slots from the node list
+        per_node = ",".join(["1"] * nnodes)
+    return {"SLURM_NODELIST": nodes, "SLURM_JOB_NODELIST": nodes, "SLURM_TASKS_PER_NODE": per_node,
+            "SLURM_NNODES": str(nnodes), "SLURM_NTASKS": str(ntasks)}
+
+
 def run_liggghts(cfg: Mapping, p: Mapping, work: Path, processes: int = 1, echo=print,
                  end_step: int | None = None) -> float:
     """Run (or resume) LIGGGHTS to ``end_step`` in ``work``; returns the wall time in s."""
@@ -197,8 +235,14 @@ def run_liggghts(cfg: Mapping, p: Mapping, work: Path, processes: int = 1, echo=
     echo(f"dem: {'resuming from step ' + str(start) if start else 'starting'}; {' '.join(cmd)}")
     guards = cfg["dem"]["guards"]
     t0 = time.time()
+    env = None
+    if processes > 1 and runtime.settings(cfg)["runtime"] == "host":
+        extra_env = slurm_mpi_environment(processes)
+        if extra_env:
+            echo(f"dem: Slurm job without its allocation variables; for mpirun: {extra_env}")
+            env = {**os.environ, **extra_env}
     proc = subprocess.Popen(cmd, cwd=work, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            bufsize=1, preexec_fn=_die_with_parent)
+                            bufsize=1, preexec_fn=_die_with_parent, env=env)
 
     def _terminate(signum, frame):                  # Snakemake or the user cancels: stop LIGGGHTS too
         if proc.poll() is None:
