@@ -133,9 +133,17 @@ else
   t_local=$(( $(date +%s) - t0 ))
 fi
 t0=$(date +%s)
-"${NICE[@]}" "$PYTHON" -m snakemake "${common[@]}" --directory "$OUT/slurm" --profile "$repo/profiles/slurm" \
-  --slurm-no-account --slurm-status-command squeue --jobs 2 --set-resources "dem_run:tasks=$TASKS" \
-  > "$OUT/slurm.log" 2>&1 \
+# the profile with the DEM's tasks = TASKS (a --set-resources on the command line would replace
+# the profile's whole set-resources, `mpi` included, not add to it)
+mkdir -p "$OUT/profile"
+"$PYTHON" - "$repo/profiles/slurm/config.yaml" "$OUT/profile/config.yaml" "$TASKS" <<'PY'
+import sys, yaml
+cfg = yaml.safe_load(open(sys.argv[1]))
+cfg["set-resources"]["dem_run"]["tasks"] = int(sys.argv[3])
+yaml.safe_dump(cfg, open(sys.argv[2], "w"), sort_keys=False)
+PY
+"${NICE[@]}" "$PYTHON" -m snakemake "${common[@]}" --directory "$OUT/slurm" --profile "$OUT/profile" \
+  --slurm-no-account --slurm-status-command squeue --jobs 2 > "$OUT/slurm.log" 2>&1 \
   || { say "Slurm run failed, see $OUT/slurm.log and $OUT/slurm/.snakemake/slurm_logs"; exit 1; }
 t_slurm=$(( $(date +%s) - t0 ))
 say "wall time: Slurm run $t_slurm s; local run $t_local s (0: REFERENCE or already done)"
