@@ -134,12 +134,16 @@ else
 fi
 t0=$(date +%s)
 # the profile with the DEM's tasks = TASKS (a --set-resources on the command line would replace
-# the profile's whole set-resources, `mpi` included, not add to it)
+# the profile's whole set-resources, `mpi` included, not add to it); TASKS=1 drops `mpi`, which the
+# executor refuses for one task, so the DEM runs as a plain job step (LIGGGHTS without mpirun)
 mkdir -p "$OUT/profile"
 "$PYTHON" - "$repo/profiles/slurm/config.yaml" "$OUT/profile/config.yaml" "$TASKS" <<'PY'
 import sys, yaml
 cfg = yaml.safe_load(open(sys.argv[1]))
-cfg["set-resources"]["dem_run"]["tasks"] = int(sys.argv[3])
+dem = cfg["set-resources"]["dem_run"]
+dem["tasks"] = int(sys.argv[3])
+if dem["tasks"] == 1:    # the executor refuses an `mpi` job with one task: a plain job (srun -n1)
+    dem.pop("mpi", None)
 yaml.safe_dump(cfg, open(sys.argv[2], "w"), sort_keys=False)
 PY
 "${NICE[@]}" "$PYTHON" -m snakemake "${common[@]}" --directory "$OUT/slurm" --profile "$OUT/profile" \

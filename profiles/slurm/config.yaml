@@ -4,6 +4,8 @@
 # Without it every run is local, as before (`snakemake --cores N`). docs/cluster.md explains the
 # numbers; scripts/slurm-localhost.sh runs the ci scene through this profile on a one-node Slurm.
 #
+# Note: `--set-resources` on the command line REPLACES the whole `set-resources` below (the DEM's
+# `mpi` included), it does not add to it; change a value by copying this profile.
 # Sites differ: add your account and partition (or drop `slurm_partition` for the default one),
 # e.g. `--default-resources slurm_account=<acct> slurm_partition=<part>` or edit below. A cluster
 # without accounting (no slurmdbd) needs `--slurm-no-account --slurm-status-command squeue` (the
@@ -27,7 +29,8 @@ default-resources:
 # < 1 min and < 500 MB. The DEM is an MPI job: `mpi` makes the executor start the rule without
 # `srun -n1` (LIGGGHTS is started with mpirun inside the job, srun's PMI fails with Debian's
 # OpenMPI), `tasks` is the number of MPI ranks (sbatch --ntasks) and workflow_scripts/dem/run.py
-# runs `mpirun -np <tasks>` (it follows the allocation, not dem.mpi_processes).
+# runs `mpirun -np <tasks>` (it follows the allocation, not dem.mpi_processes); with tasks: 1 it
+# starts LIGGGHTS alone, without the SLURM_* variables.
 set-resources:
   dem_run:
     mpi: mpirun
