@@ -7,7 +7,9 @@ Files that record when, where or how long (logs, benchmarks, provenance, wall ti
 timings) are listed as "not compared". For a text or JSON file that is not byte-identical, every
 number is paired with the number at the same position in the other file: the report gives the
 largest relative difference and the digits that match (-log10 of it; 16 = double precision). Binary
-files (e.g. .png, .vtk in binary, .npz) are compared by bytes only.
+files (e.g. .png, .vtk in binary, .npz) are compared by bytes only. Timings inside compared files
+(JSON keys like wall_time or written, text lines naming seconds) are left out of the numbers, so
+"same numbers (text differs)" means every result number agrees exactly (paths or timings differ).
 """
 from __future__ import annotations
 
@@ -24,7 +26,10 @@ NOT_COMPARED = re.compile(r"(^|/)(logs|benchmarks|provenance)/|\.log$|wall_times
 NUMBER = re.compile(rb"[-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?|nan|inf", re.IGNORECASE)
 TEXT_SUFFIXES = {".csv", ".txt", ".json", ".dump", ".tsv", ".idp", ".yaml", ".liggghts", ".data", ".stl", ".vtu", ".vtk", ".md", ""}
 #: JSON keys that hold timings or host facts, skipped in the numeric comparison
-VOLATILE_KEYS = re.compile(r"wall|time_s$|seconds|elapsed|created|host|cpu|runtime|image|rate|steps_per_s", re.I)
+VOLATILE_KEYS = re.compile(r"wall|time_s$|seconds|elapsed|created|written|host|cpu|runtime|image|rate|steps_per_s",
+                           re.I)
+#: lines of text tables that hold timings (FreeFEM's info.txt: linear_solve_seconds ...)
+VOLATILE_LINES = re.compile(rb"^.*(seconds|wall).*$", re.I | re.M)
 
 
 def digest(p: Path) -> str:
@@ -50,6 +55,8 @@ def numbers(p: Path) -> list[float] | None:
             data = json.dumps(_strip_volatile(json.loads(data)), sort_keys=True).encode()
         except ValueError:
             pass
+    else:
+        data = VOLATILE_LINES.sub(b"", data)
     return [float(m.group(0)) for m in NUMBER.finditer(data)]
 
 

@@ -13,7 +13,8 @@
 #   scripts/slurm-localhost.sh [OUT]       # default OUT=/var/tmp/rollsim-slurm-ci
 # Environment: PYTHON (venv with snakemake + snakemake-executor-plugin-slurm; default
 # <repo>/.venv/bin/python), SLURM_DIR (default $OUT/slurm-state), KEEP_SLURM=1 leaves Slurm running,
-# TASKS (DEM MPI ranks, default 2 as the profile; on a 2-core VM 2 ranks make the ci DEM ~3x slower),
+# MPI_CHECK=1 adds a 2-rank DEM (0.02 s of the ci scene) in a job with the executor's stripped
+# environment, TASKS (DEM MPI ranks, default 2 as the profile; on a 2-core VM 2 ranks make the ci DEM ~3x slower),
 # REFERENCE (an existing local results/ci folder of the same config to compare with, e.g. the host run
 # of scripts/podman-ci.sh for TASKS=1; waited for if still running).
 # Takes about 2 x 4 min on an idle 2-core VM with TASKS=1 (local run, Slurm run).
@@ -165,3 +166,16 @@ say "job completion log ($SLURM_DIR/jobcomp.log):"
 awk '{for (i = 1; i <= NF; i++) if ($i ~ /^(JobId|Name|JobState|StartTime|EndTime|ProcCnt|NodeCnt)=/) printf "%s ", $i; print ""}' \
   "$SLURM_DIR/jobcomp.log" | tee "$OUT/jobs.txt"
 sacct >/dev/null 2>&1 || say "(sacct: no accounting storage, as configured)"
+
+# ---- optional: mpirun -np 2 in a Slurm job whose environment is stripped as the executor does it
+# (every SLURM_* but the job id removed): a 0.02 s DEM of the ci scene with 2 ranks
+if [[ "${MPI_CHECK:-0}" == 1 ]]; then
+  chk="$OUT/mpi-check"; rm -rf "$chk"; mkdir -p "$chk"
+  jid=$(sbatch --parsable -n 2 -c 1 -J rollsim-mpi-check -o "$chk/job.log" --chdir "$chk" --wrap \
+    "for v in \$(env | grep -o '^SLURM_[A-Z_]*'); do case \$v in SLURM_JOB_ID|SLURM_JOBID) ;; *) unset \$v;; esac; done;
+     PYTHONPATH=$repo $PYTHON -m workflow_scripts.dem.run --scene ci --np 2 --end-time 0.02 \
+       --geometry $OUT/slurm/results/ci/geometry --work work --out out")
+  while squeue -h -j "$jid" 2>/dev/null | grep -q .; do sleep 5; done
+  grep -h "Slurm job without\|mpirun\|done, wall\|dem: .*Error\|failed" "$chk/job.log" | cut -c1-300
+  grep -q "done, wall" "$chk/job.log" && say "MPI check: 2 ranks under Slurm ran" || say "MPI check FAILED, see $chk/job.log"
+fi
