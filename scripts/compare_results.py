@@ -121,21 +121,23 @@ def main(argv=None) -> int:
     ap.add_argument("a", type=Path)
     ap.add_argument("b", type=Path)
     ap.add_argument("--json", type=Path, default=None, help="write the per-file result here")
-    ap.add_argument("--require-identical", nargs="*", default=None,
-                    help="glob(s) relative to the folders that must be byte-identical (exit 1 otherwise)")
+    ap.add_argument("--require-same", nargs="*", default=None,
+                    help="glob(s) relative to the folders whose files must be byte-identical or hold the same "
+                         "numbers apart from timings and paths (exit 1 otherwise)")
     args = ap.parse_args(argv)
     res = compare_trees(args.a, args.b)
     print(summary(res))
     if args.json:
         args.json.write_text(json.dumps(res, indent=1, default=str) + "\n")
     bad = []
-    for pattern in args.require_identical or []:
+    for pattern in args.require_same or []:
         hits = [rel for rel in res["files"] if Path(rel).match(pattern)]
         if not hits:
             bad.append(f"{pattern}: no such file")
-        bad += [f"{rel}: {res['files'][rel]['status']}" for rel in hits if res["files"][rel]["status"] != "identical"]
+        bad += [f"{rel}: {res['files'][rel]['status']}" for rel in hits
+                if res["files"][rel]["status"] not in ("identical", "same numbers (text differs)")]
     for line in bad:
-        print(f"compare: NOT identical: {line}", file=sys.stderr)
+        print(f"compare: NOT the same: {line}", file=sys.stderr)
     return 1 if bad else 0
 
 

@@ -13,7 +13,7 @@
 #   scripts/slurm-localhost.sh [OUT]       # default OUT=/var/tmp/rollsim-slurm-ci
 # Environment: PYTHON (venv with snakemake + snakemake-executor-plugin-slurm; default
 # <repo>/.venv/bin/python), SLURM_DIR (default $OUT/slurm-state), KEEP_SLURM=1 leaves Slurm running,
-# MPI_CHECK=1 adds a 2-rank DEM (0.02 s of the ci scene) in a job with the executor's stripped
+# RUN_WORKFLOW=0 skips step 3 (compares and checks the results of an earlier run), MPI_CHECK=1 adds a 2-rank DEM (0.02 s of the ci scene) in a job with the executor's stripped
 # environment, TASKS (DEM MPI ranks, default 2 as the profile; on a 2-core VM 2 ranks make the ci DEM ~3x slower),
 # REFERENCE (an existing local results/ci folder of the same config to compare with, e.g. the host run
 # of scripts/podman-ci.sh for TASKS=1; waited for if still running).
@@ -121,6 +121,8 @@ say "test job: $(srun -N1 -n1 hostname)"
 
 # ---- 3. the ci scene, locally and through the executor
 TASKS="${TASKS:-2}"
+ref="${REFERENCE:-$OUT/local/results/ci}"
+if [[ "${RUN_WORKFLOW:-1}" == 1 ]]; then   # (not indented: a here-document inside)
 printf 'dem: {mpi_processes: %s}\n' "$TASKS" > "$OUT/mpi.yaml"
 common=(-s "$repo/Snakefile" --configfile "$repo/config/scenes/ci.yaml" "$OUT/mpi.yaml" --printshellcmds)
 t_local=0
@@ -154,12 +156,13 @@ t_slurm=$(( $(date +%s) - t0 ))
 say "wall time: Slurm run $t_slurm s; local run $t_local s (0: REFERENCE or already done)"
 for i in $(seq 360); do [[ -s "$ref/ribbon/ribbon_map.csv" && -s "$ref/fem/summary.json" ]] && break
   (( i == 1 )) && say "waiting for the reference run in $ref"; sleep 10; done
+fi
 
 # ---- 4. outputs and job list
 grep -h "MPI process" "$OUT/slurm/results/ci/logs/dem_run.log" | tail -1 || true
 "$PYTHON" "$repo/scripts/compare_results.py" "$ref" "$OUT/slurm/results/ci" --json "$OUT/compare.json" \
-  --require-identical "dem/throughput.csv" "dem/counts.csv" "bridge/*" "fem/summary.json" "ribbon/*" \
-  && say "key outputs identical to the local run" || say "key outputs DIFFER from the local run (see above)"
+  --require-same "dem/throughput.csv" "dem/counts.csv" "dem/slab/*" "bridge/*" "fem/summary.json" "ribbon/*" \
+  && say "key outputs identical to the local run (bytes, or every number apart from timings)" || say "key outputs DIFFER from the local run (see above)"
 say "squeue (finished jobs stay listed for MinJobAge = 600 s):"
 squeue -t all -o "%.8i %.40j %.10T %.10M %.4C %.6D %R" || true
 say "job completion log ($SLURM_DIR/jobcomp.log):"

@@ -48,6 +48,18 @@ DEFAULTS = {
 PASS_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
+#: variables hidden from a solver started without mpirun inside a Slurm job (dem/run.py, the
+#: version probes in common/tools.py): Debian's OpenMPI would take the job step for an srun direct
+#: launch, find no Slurm PMI and abort in MPI_Init; without them LIGGGHTS starts as a singleton
+SLURM_PREFIXES = ("SLURM_", "PMI_", "PMIX_", "OMPI_MCA_ess", "OMPI_MCA_orte_ess")
+
+
+def without_slurm(environ: Mapping[str, str] | None = None) -> dict[str, str]:
+    """``environ`` (default os.environ) without the SLURM_PREFIXES variables."""
+    environ = os.environ if environ is None else environ
+    return {k: v for k, v in environ.items() if not k.startswith(SLURM_PREFIXES)}
+
+
 class RuntimeConfigError(ValueError):
     """``software`` names an unknown runtime or an unusable image."""
 

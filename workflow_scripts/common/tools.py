@@ -7,13 +7,15 @@ import re
 import subprocess
 from typing import Mapping
 
-from workflow_scripts.common.runtime import probe_command
+from workflow_scripts.common.runtime import probe_command, without_slurm
 
 
 def _output(cmd: list[str], timeout: float = 30) -> str:
     """stdout + stderr of ``cmd`` ('' if it cannot run): a probe never fails the stage."""
     try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL)
+        # without SLURM_*: `liggghts -h` in a Slurm job step would abort in MPI_Init (runtime.SLURM_PREFIXES)
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL,
+                              env=without_slurm())
         return proc.stdout + proc.stderr
     except (OSError, subprocess.SubprocessError):
         return ""

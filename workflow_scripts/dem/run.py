@@ -170,10 +170,6 @@ def mpi_processes(threads: int, resources=None, environ: Mapping[str, str] | Non
     return max(int(threads), 1), "threads"
 
 
-#: variables hidden from a one-rank LIGGGHTS inside a Slurm job (see run_liggghts)
-SLURM_PREFIXES = ("SLURM_", "PMI_", "PMIX_", "OMPI_MCA_ess", "OMPI_MCA_orte_ess")
-
-
 def slurm_mpi_environment(processes: int, environ: Mapping[str, str] | None = None,
                           query=None) -> dict[str, str]:
     """Variables OpenMPI's Slurm support needs, when a Slurm job's environment lacks them.
@@ -248,7 +244,7 @@ def run_liggghts(cfg: Mapping, p: Mapping, work: Path, processes: int = 1, echo=
     elif processes == 1 and any(k.startswith("SLURM_") for k in os.environ):
         # one rank, no mpirun: LIGGGHTS' MPI_Init would take a Slurm job step for an srun direct
         # launch and fail (Debian's OpenMPI has no Slurm PMI); without SLURM_* it starts as a singleton
-        env = {k: v for k, v in os.environ.items() if not k.startswith(SLURM_PREFIXES)}
+        env = runtime.without_slurm()
     proc = subprocess.Popen(cmd, cwd=work, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             bufsize=1, preexec_fn=_die_with_parent, env=env)
 
