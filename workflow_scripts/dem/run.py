@@ -154,8 +154,8 @@ def mpi_processes(threads: int, resources=None, environ: Mapping[str, str] | Non
 
     1. ``SLURM_NTASKS`` (a job started by sbatch/salloc with --ntasks): the allocation's tasks;
     2. the rule's ``tasks`` resource (the Slurm profile, profiles/slurm/config.yaml, sets it; the
-       executor plugin asks sbatch for that many tasks but removes SLURM_NTASKS from the job's
-       environment before it starts the rule);
+       executor plugin asks sbatch for that many tasks but removes the SLURM_* variables but the
+       job id from the environment it starts an ``mpi`` rule in);
     3. the rule's threads (``dem.mpi_processes``): every local run.
     """
     environ = os.environ if environ is None else environ
