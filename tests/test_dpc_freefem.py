@@ -18,7 +18,7 @@ TRIALS = [(0.05, 0.01, 0.5), (0.002, 0.004, 0.4), (-0.001, 0.01, 0.6), (0.03, 0.
 
 CHECK_EDP = """
 include "params.idp"
-include "dpc.idp"
+include "common/dpc.idp"
 real[int] rhos = [{rhos}];
 cout.precision(17);
 for (int i = 0; i < rhos.n; ++i) {{
