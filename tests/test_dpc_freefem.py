@@ -5,8 +5,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from workflow_scripts.common.config import REPO_ROOT
+from workflow_scripts.common.config import REPO_ROOT, load_config
 from workflow_scripts.common.freefem import run_freefem, write_params_idp
+from workflow_scripts.common.validation import validate_config
 from workflow_scripts.materials import die as materials_stage
 from workflow_scripts.materials import dpc
 
@@ -81,7 +82,8 @@ def test_freefem_die_case_reproduces_the_python_die_curve(mat, tmp_path):
     criterion). With identical increments the two differ only by the return and Newton tolerances
     (observed ~3e-5), so the tolerances are generous; the step-converged curve is within 1 % once the
     path has turned onto the cap (rho >= 1.05 rho_start)."""
-    die = dict(materials_stage.DIE_DEFAULTS, steps=40)
+    # the schema's die-check defaults (the base config's materials.die_check), coarser in steps
+    die = dict(materials_stage.die_settings(validate_config(load_config())), steps=40)
     ff = materials_stage.run_die_freefem(mat, die, tmp_path / "die_freefem.csv", log=tmp_path / "ff.log")
     assert len(ff) == 40 and ff["rho"].iloc[-1] == pytest.approx(0.8, rel=1e-9)
     cmp, stats = materials_stage.compare_die(ff, mat, 0.3, 0.8)
