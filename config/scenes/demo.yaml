@@ -21,14 +21,16 @@ fem:
 # widened; gap 1.0 cm here) with a 4-pitch screw, 1.2 s of transient and 4 recorded turns (DEM to
 # 6.25 s: steady by ~1.9 s, so the bridge records 3 whole turns from 2.5 s).
 operation:
-  roll_rpm: 23           # rpm, see geometry.rolls.gap below (the DEM rolls turn at it too)
+  roll_rpm: 40           # rpm, see geometry.rolls.gap below (the DEM rolls turn at it too)
 geometry:
   screw: {length: 0.078}
   casing: {radius: 0.0223}
-  # DECISION (FEM regime): the paper's 2 mm gap, and the rolls as slow as the DEM's throughput allows
-  # for a ribbon of relative density ~0.7. The coarse DEM delivers ~5x the paper's flow per roll width
-  # (6.4e-6 m^3/s of solid at z1), so the paper's 6 rpm would need a gap density above 1 (the a-priori
-  # balance refuses it); at 23 rpm the balance asks 0.69 (feed 0.049 of the roll surface speed).
+  # DECISION (FEM regime): the paper's 2 mm gap; the rolls at 40 rpm, the slowest measured speed at
+  # which this DEM is steady within its 6.25 s. The coarse DEM delivers ~5x the paper's flow per
+  # roll width (6.4e-6 m^3/s of solid at z1): the paper's 6 rpm would ask a gap density above 1, and
+  # 23 rpm (asking 0.69) left the DEM unsteady by the steady-state rule (S up to 0.13 on z3 over the
+  # last turn; the slower rolls draw the chamber down more slowly). At 40 rpm / 2 mm the a-priori
+  # balance asks 0.40 (a loose ribbon; feed 0.028 of the roll surface speed).
   rolls: {gap: 0.002}
   hopper: {z_start: 0.004, length: 0.025, height: 0.045}
   mesh: {flight_segments_per_turn: 20}
