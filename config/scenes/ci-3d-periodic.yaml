@@ -3,7 +3,10 @@
 # the gap series repeats, then two recorded screw periods (the ribbon's screw-period pattern). An
 # overlay on ci and ci-3d:
 #   snakemake --configfile config/scenes/ci.yaml config/scenes/ci-3d.yaml config/scenes/ci-3d-periodic.yaml --cores 2
-# Measured on the 2-core VM: ~36 min for bridge + FEM + plots + ribbon
+# The numbers below were measured on the former ci operating point (rolls 27 rpm, gap 2.25 mm,
+# velocity coupling: the FEM took in 1.86 x the DEM's solid flow); on the flux-coupled feed at 20 rpm /
+# 2 mm the spin-up and settling reach gap density 0.583 (balance 0.589) and the periodic record is to
+# be remeasured. Former measurement on the 2-core VM: ~36 min for bridge + FEM + plots + ribbon
 # (FEM ~35 min). 66 spin-up steps, 38 settling steps (9.5 s), periodic after 6 transient periods
 # (cycle change: density 9.5e-4, pressure 5.9e-3; period mass imbalance 0.03 %), 13 Picard maps per
 # step, no step above the solver tolerance. Recorded periods: mass in = out to 0.065 / 0.085 %,
@@ -12,8 +15,8 @@
 # against T_S = 1.25 s (two periods resolve no finer); the gap lags the inlet by 0.34 s (density)
 # and 0.35 s (pressure). Both edges move in phase (correlation 0.994; the left runs 0.009 denser):
 # a breathing of the whole width, not the paper's alternating left-right pattern
-# (docs/decisions.md, "Known limits" in the README). The DEM + bridge of this chain reproduce the
-# committed inlet fixture tests/fixtures/ci3d_inlet/inlet_velocity.txt byte for byte.
+# (docs/decisions.md, "Known limits" in the README). The DEM + bridge of this chain make the
+# committed inlet fixture tests/fixtures/ci3d_inlet/inlet_velocity.txt.
 scene: ci-3d-periodic
 fem:
   time:
