@@ -59,5 +59,5 @@ def test_changed_fem_gap_or_friction_reruns_the_fem_and_never_the_dem(tmp_path):
     assert planned_jobs(dry_run(tmp_path, target, scene="ci").stdout) == {}
     for change in ({"geometry": {"rolls": {"gap": 0.008}}}, {"fem": {"friction_roll": 0.3}}):
         jobs = set(planned_jobs(dry_run(tmp_path, scene="ci", overrides=change).stdout))
-        assert "fem_solve" in jobs and "ribbon" in jobs, (change, jobs)
+        assert "fem_solve" in jobs and "ribbon_assemble" in jobs, (change, jobs)
         assert not jobs & DEM_CHAIN, (change, jobs)
