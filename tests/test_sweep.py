@@ -64,9 +64,9 @@ def test_sweep_plans_shared_stages_once(tmp_path, column, values, n_dem):
     proc = dry_run(tmp_path, [], scene="ci", overrides={"scene": "ci-sweep", "sweep": {"table": str(table)}})
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     jobs = planned_jobs(proc.stdout)
-    assert sum(n for job, n in jobs.items() if job.endswith("_dem")) == n_dem, jobs
-    assert sum(n for job, n in jobs.items() if job.endswith("_inlet_velocity")) == 2, jobs
-    assert sum(n for job, n in jobs.items() if job.endswith("_dem_geometry")) == 1, jobs   # same machine
+    assert sum(n for job, n in jobs.items() if job.endswith("_dem_run")) == n_dem, jobs
+    assert sum(n for job, n in jobs.items() if job.endswith("_feed_inlet")) == 2, jobs
+    assert sum(n for job, n in jobs.items() if job.endswith("_geometry_dem")) == 1, jobs   # same machine
     assert jobs.get("sweep_summary") == 1 and jobs.get("sweep_all") == 1, jobs
 
 
