@@ -10,7 +10,8 @@ fem:
   mesh: {inlet_nx: 20, inlet_ny: 21, n_axial: 24}
   # spin-up tolerance 0.005 (base 1e-3): on the demo feeds one cell keeps oscillating at 21 x 24
   # (max|drho/dt| g / (omega R) ~0.01, a local limit cycle), so the base test may not pass in 300
-  # steps. Measured on the demo DEM feed (rolls 40 rpm, gap 3 mm; 2-core VM):
+  # steps. Measured on the former demo point (rolls 40 rpm, gap 3 mm, velocity coupling; 2-core VM;
+  # to be remeasured on the flux-coupled feed at 2 mm, which asks 0.40):
   # 157 spin-up steps, mass in = out to 0.49 %, gap density 0.5306 against the balance's 0.5332
   # (the 3-D demo: 0.5529 / 0.5520 on its coarser 5 x 7 inlet, whose inflow is 3.5 % higher).
   # End to end through Snakemake: ~7 min (DEM ~6 min, FEM 42-73 s), with the same CG average as
