@@ -465,12 +465,7 @@ def check_recorded_run(cfg: Mapping, summary: Mapping, params: Mapping, vz: np.n
 # ------------------------------------------------------------------------------------- run
 def run_fem2d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: str | Path | None = None,
               echo: bool = False, require_steady: bool = True) -> dict:
-    """Plane strain: mass-balance check, FreeFEM run and output conversion; returns the summary.
-
-    With ``require_steady`` (the workflow's setting) a run whose spin-up never reached mass in =
-    mass out, or with recorded steps whose nonlinear solve missed the tolerance, raises
-    :class:`FemError` after writing the tables (the raw ones stay in ``<out>/run`` either way).
-    """
+    """The plane-strain solver behind :func:`workflow_scripts.fem.solve.run_fem` (same contract)."""
     dim = int(cfg["fem"]["dimension"])
     if dim != 2:
         raise FemError(f"fem.dimension = {dim}: run_fem2d is the plane-strain solver (fem.solve.run_fem "
