@@ -29,15 +29,24 @@ for (int i = 0; i < rhos.n; ++i) {{
        << dpcFc(1e7, 3e6, r) << " " << dpcFt(1e6, 2e6, r) << " " << dpcF(4e6, 1e6, r) << endl;
 }}
 real[int] trials = [{trials}];
-real[int] out(6);
-for (int i = 0; i < trials.n / 3; ++i) {{
-  int it = dpcReturnPQ(trials[3 * i], trials[3 * i + 1], trials[3 * i + 2], out);
-  cout << "RET " << it << " " << out[0] << " " << out[1] << " " << out[2] << " " << out[5] << endl;
+// one cell per trial (the return runs over all cells of a P0 space at once)
+mesh Th = square(trials.n / 3, 1);
+fespace dpcSpace(Th, P0);
+include "common/dpc_return.idp"
+int nt = Th.nt;
+for (int k = 0; k < nt; ++k) {{
+  int i = k % (trials.n / 3);
+  dpcRetEvtr[][k] = trials[3 * i]; dpcRetEqtr[][k] = trials[3 * i + 1]; dpcRetRhon[][k] = trials[3 * i + 2];
 }}
-real[int] sig = [-1e6, -2e6, -1.5e6, 3e5, 0, 1e5], de = [-0.01, -0.03, 0.0, 0.004, 0.001, 0.], st(3);
-int it = dpcStressUpdate(sig, de, 0.45, st);
-cout << "UPD " << it << " " << sig[0] << " " << sig[1] << " " << sig[2] << " " << sig[3] << " " << sig[4]
-     << " " << sig[5] << " " << st[0] << endl;
+dpcReturnPQFields();
+for (int i = 0; i < trials.n / 3; ++i)
+  cout << "RET " << dpcRetIter[][i] << " " << dpcRetP[][i] << " " << dpcRetQ[][i] << " " << dpcRetRho[][i] << " " << dpcRetRegion[][i] << endl;
+dpcSxx = -1e6; dpcSyy = -2e6; dpcSzz = -1.5e6; dpcSxy = 3e5; dpcSyz = 0; dpcSzx = 1e5;
+dpcExx = -0.01; dpcEyy = -0.03; dpcEzz = 0.0; dpcExy = 0.004; dpcEyz = 0.001; dpcEzx = 0.;
+dpcRho = 0.45;
+int failed = dpcStressUpdateFields();
+cout << "UPD " << failed << " " << dpcSxx[][0] << " " << dpcSyy[][0] << " " << dpcSzz[][0] << " " << dpcSxy[][0] << " " << dpcSyz[][0]
+     << " " << dpcSzx[][0] << " " << dpcRho[][0] << endl;
 """
 
 
@@ -55,6 +64,7 @@ def test_freefem_include_matches_python(mat, tmp_path):
     vals = [list(map(float, l.split()[1:])) for l in out.splitlines() if l.startswith("VAL")]
     rets = [list(map(float, l.split()[1:])) for l in out.splitlines() if l.startswith("RET")]
     upd = [list(map(float, l.split()[1:])) for l in out.splitlines() if l.startswith("UPD")][0]
+    assert upd[0] == 0                                         # every cell's return converged
     assert len(vals) == len(RHOS) and len(rets) == len(TRIALS)
     for r, v in zip(RHOS, vals):
         py = [mat.cohesion(r), mat.friction_angle(r), mat.cap_eccentricity(r), mat.hydrostatic_yield(r),
