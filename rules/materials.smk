@@ -30,6 +30,7 @@ rule materials_die_freefem:
         material=MATERIAL_FILE,
         edp=str(REPO / "freefem" / "materials" / "die_compaction.edp"),
         idp=str(REPO / "freefem" / "common" / "dpc.idp"),
+        return_map=str(REPO / "freefem" / "common" / "dpc_return.idp"),
     output:
         table=f"{MATERIALS_DIR}/die_freefem.csv",
     log:

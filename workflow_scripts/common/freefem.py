@@ -14,11 +14,15 @@ Contract shared by every FreeFEM stage:
 """
 from __future__ import annotations
 
+import fcntl
+import hashlib
 import math
 import os
 import re
+import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 from typing import Mapping
 
@@ -28,6 +32,10 @@ from workflow_scripts.common.config import REPO_ROOT
 
 FREEFEM_DIR = REPO_ROOT / "freefem"
 FF_LOADPATH = "/usr/lib/freefem++"
+# compiled FreeFEM plugins (freefem/plugins/*.cpp): built on first use, never committed
+PLUGIN_SOURCES = FREEFEM_DIR / "plugins"
+PLUGIN_BUILD_DIR = REPO_ROOT / ".build" / "freefem"
+FF_HEADER = Path("/usr/include/freefem++/ff++.hpp")
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9]*$")
 # FreeFEM prints these on failures it does not always turn into a non-zero exit status.
 _ERROR_PATTERNS = re.compile(
@@ -73,6 +81,46 @@ def freefem_executable(cfg: Mapping | None = None) -> str:
                               "(or run 'make setup')", error=FreeFemError)
 
 
+def _plugin_digest(source: Path) -> str:
+    """Source and FreeFEM version: a new FreeFEM package rebuilds the plugins."""
+    version = subprocess.run(["dpkg-query", "-W", "-f=${Version}", "libfreefem++-dev"], capture_output=True,
+                             text=True).stdout if shutil.which("dpkg-query") else ""
+    return hashlib.sha256(source.read_bytes() + version.encode()).hexdigest()
+
+
+def ensure_plugins(build_dir: Path = PLUGIN_BUILD_DIR) -> Path:
+    """Compile every freefem/plugins/*.cpp with ff-c++ into ``build_dir`` unless its .so is current.
+
+    A stamp next to each .so holds the hash of its source (and the FreeFEM version); a build runs
+    in a temporary folder and is moved in atomically, under a lock, so parallel jobs build once.
+    Returns ``build_dir`` (for FF_LOADPATH). Raises FreeFemError naming the missing tool.
+    """
+    build_dir = Path(build_dir)
+    build_dir.mkdir(parents=True, exist_ok=True)
+    with open(build_dir / ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        for source in sorted(PLUGIN_SOURCES.glob("*.cpp")):
+            digest = _plugin_digest(source)
+            library, stamp = build_dir / f"{source.stem}.so", build_dir / f"{source.stem}.sha256"
+            if library.exists() and stamp.exists() and stamp.read_text().strip() == digest:
+                continue
+            ffcxx = shutil.which("ff-c++")
+            if ffcxx is None or not FF_HEADER.exists() or shutil.which("g++") is None:
+                raise FreeFemError(f"cannot build the FreeFEM plugin {source.name}: it needs ff-c++, the FreeFEM "
+                                   f"headers ({FF_HEADER}) and g++; install them with 'apt-get install "
+                                   f"libfreefem++-dev g++' (or run 'make setup')")
+            with tempfile.TemporaryDirectory(dir=build_dir) as tmp:
+                shutil.copy2(source, tmp)
+                proc = subprocess.run([ffcxx, source.name], cwd=tmp, capture_output=True, text=True)
+                built = Path(tmp) / library.name
+                if proc.returncode != 0 or not built.exists():
+                    tail = "\n".join((proc.stdout + proc.stderr).splitlines()[-15:])
+                    raise FreeFemError(f"ff-c++ failed to build {source.name} (exit {proc.returncode}):\n{tail}")
+                os.replace(built, library)
+            write_text_atomic(stamp, digest + "\n")
+    return build_dir
+
+
 def run_freefem(script: str | Path, workdir: str | Path, log: str | Path | None = None,
                 args: list[str] | None = None, timeout: float | None = None,
                 echo: bool = False, cfg: Mapping | None = None) -> str:
@@ -84,10 +132,12 @@ def run_freefem(script: str | Path, workdir: str | Path, log: str | Path | None 
     script = Path(script).resolve()
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
-    ff_env = {"FF_LOADPATH": FF_LOADPATH, "FF_INCLUDEPATH": str(FREEFEM_DIR)}
+    plugins = ensure_plugins()
+    # FreeFEM separates FF_LOADPATH entries with ';'
+    ff_env = {"FF_LOADPATH": f"{plugins};{FF_LOADPATH}", "FF_INCLUDEPATH": str(FREEFEM_DIR)}
     env = {**os.environ, **ff_env}
     cmd = [freefem_executable(cfg), "-nw", "-ne", "-v", "0", str(script)] + list(args or [])
-    cmd = runtime.wrap(cmd, cfg, cwd=workdir, env=ff_env, mounts=[script.parent])
+    cmd = runtime.wrap(cmd, cfg, cwd=workdir, env=ff_env, mounts=[script.parent, plugins])
     proc = subprocess.Popen(cmd, cwd=workdir, env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, bufsize=1)
     chunks = []

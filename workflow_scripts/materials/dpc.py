@@ -387,6 +387,36 @@ def _return_residual(mat, x, ev_tr, eq_tr, rho_n, scale):
     return np.array([f / scale, float(x[0] * n_q - x[1] * n_v)])
 
 
+APEX_ITER = 50
+APEX_PINNED = 3                 # Newton iterations with q pinned at 0 before the return takes the apex
+
+
+def _apex_return(mat, ev_tr, eq_tr, rho_n):
+    """The return to the shear line's apex (q = 0, p = -d / tan(beta), where the powder parts).
+
+    A trial stress far on the tension side has no return onto the shear line with a non-negative
+    q: every plastic increment (dilation dv < 0, shear ds = eq_tr) in the cone between the shear
+    potential's normal and the q = 0 bound is admissible, and the state is the apex. Its density
+    follows the dilation, so dv solves p_apex(rho) = K(rho) (ev_tr - dv) with rho = rho_n exp(dv)
+    (fixed point, starting from the apex at rho_n). DECISION (the method is silent on tension;
+    loose powder carries none): taken for a trial pressure below the apex whose Newton return has
+    q pinned at zero for APEX_PINNED consecutive iterations or ends unconverged with q pinned.
+    Returns (p, q, rho, dv, ds), or None if the fixed point does not settle.
+    """
+    def apex_dv(rho):
+        K, _G = (float(v) for v in elastic_moduli(mat, rho))
+        p_apex = -float(mat.cohesion(rho)) / math.tan(float(mat.friction_angle(rho)))
+        return ev_tr - p_apex / K, p_apex
+
+    dv, p = apex_dv(rho_n)
+    for _ in range(APEX_ITER):
+        dv_new, p = apex_dv(rho_n * math.exp(dv))
+        if abs(dv_new - dv) <= 1e-14 * max(1.0, abs(dv)):
+            return p, 0.0, rho_n * math.exp(dv_new), dv_new, max(eq_tr, 0.0)
+        dv = dv_new
+    return None
+
+
 def return_map_pq(mat: Material, ev_tr: float, eq_tr: float, rho_n: float):
     """Return a trial elastic strain state onto the DPC surface (backward Euler, secant elasticity).
 
@@ -395,7 +425,8 @@ def return_map_pq(mat: Material, ev_tr: float, eq_tr: float, rho_n: float):
     Unknowns: plastic compaction dv and equivalent shear strain ds of the increment;
     rho = rho_n exp(dv), p = K(rho) (ev_tr - dv), q = 3 G(rho) (eq_tr - ds); equations
     F(p, q, rho) = 0 and (dv, ds) parallel to the flow direction at the returned state. Newton with
-    a finite-difference Jacobian and backtracking.
+    a finite-difference Jacobian and backtracking; a trial beyond the tension apex returns to it
+    (:func:`_apex_return`).
     Returns (p, q, rho, dv, ds, region) with region 0 when the trial state is elastic.
     """
     p_tr, q_tr, _ = _return_state(mat, (0.0, 0.0), ev_tr, eq_tr, rho_n)
@@ -414,8 +445,13 @@ def return_map_pq(mat: Material, ev_tr: float, eq_tr: float, rho_n: float):
     x = np.array([min(lam * n_v, 0.5 * dv_max), min(max(lam * n_q, 0.0), ds_max)])
     r = _return_residual(mat, x, ev_tr, eq_tr, rho_n, scale)
     h_min = 1e-7 * scale / max(K, G)
+    pinned = 0                      # consecutive iterations with q pinned at 0
+    tensile = dv_max < 0.0          # the trial pressure is below the apex -d / tan(beta)
     for it in range(RETURN_MAX_ITER):
         if abs(r[0]) <= RETURN_TOL and abs(r[1]) <= RETURN_TOL:
+            break
+        pinned = pinned + 1 if x[1] >= ds_max * (1.0 - 1e-12) else 0
+        if pinned >= APEX_PINNED and tensile:   # no return with q > 0 in sight: the apex
             break
         J = np.empty((2, 2))
         for j in range(2):
@@ -436,7 +472,13 @@ def return_map_pq(mat: Material, ev_tr: float, eq_tr: float, rho_n: float):
                 break
             step *= 0.5
         x, r = xt, rt
-    if not (abs(r[0]) <= RETURN_TOL and abs(r[1]) <= RETURN_TOL):
+    converged = abs(r[0]) <= RETURN_TOL and abs(r[1]) <= RETURN_TOL
+    if not converged and tensile and x[1] >= ds_max * (1.0 - 1e-12):    # q pinned at 0: the apex
+        apex = _apex_return(mat, ev_tr, eq_tr, rho_n)
+        if apex is not None:
+            p, q, rho, dv, ds = apex
+            return p, q, rho, dv, ds, int(yield_region(mat, p, rho))
+    if not converged:
         raise ReturnMappingError(
             f"DPC return did not converge in {RETURN_MAX_ITER} iterations: ev_tr = {ev_tr:.6g}, "
             f"eq_tr = {eq_tr:.6g}, rho = {rho_n:.6g}, residuals F/p_b = {r[0]:.3g}, flow = {r[1]:.3g}")
