@@ -8,7 +8,7 @@ PYTHON ?= python3
 VENV := .venv
 CORES ?= 2
 SCENE ?= demo
-APT_PACKAGES := liggghts freefem++ libfreefem++ openmpi-bin
+APT_PACKAGES := liggghts freefem++ libfreefem++ libfreefem++-dev g++ openmpi-bin
 export FF_LOADPATH := /usr/lib/freefem++
 
 .PHONY: help setup system-packages venv demo scene-file run test test-fast validate lint clean-results
@@ -22,12 +22,15 @@ help:
 
 setup: system-packages venv
 
-# Debian packages: LIGGGHTS 3.8, FreeFEM (+ its plugins in libfreefem++), OpenMPI.
+# Debian packages: LIGGGHTS 3.8, FreeFEM (+ its plugins in libfreefem++, its headers in libfreefem++-dev
+# and g++ for the compiled DPC return map freefem/plugins/dpc_return.cpp), OpenMPI.
 system-packages:
 	@missing=""; \
 	command -v liggghts >/dev/null || missing="$$missing liggghts"; \
 	command -v FreeFem++ >/dev/null || missing="$$missing freefem++"; \
 	test -e /usr/lib/freefem++/MUMPS_seq.so || missing="$$missing libfreefem++"; \
+	test -e /usr/include/freefem++/ff++.hpp || missing="$$missing libfreefem++-dev"; \
+	command -v g++ >/dev/null || missing="$$missing g++"; \
 	command -v mpirun >/dev/null || missing="$$missing openmpi-bin"; \
 	if [ -n "$$missing" ]; then \
 	  if [ "$$(id -u)" = 0 ]; then \

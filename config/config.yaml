@@ -223,10 +223,6 @@ fem:
   # associated does not (21.0/18.0/14.2 MPa: the section mean at the free outlet keeps falling; the
   # roll force converges, 147/134/132 kN/m, and the gap density stays within 1.6 % of the balance).
   # cap_flow_rule: associated
-  # Compaction model (docs/method.md §6): barotropic (rigid-plastic flow on the cap, both dimensions)
-  # | dpc (elastoplastic DPC, Eqs. 1-5 with elasticity, stress history carried with the material;
-  # plane strain only). freefem/fem/plane_strain/elastoplastic.idp has the formulation.
-  material_model: barotropic
   outlet: traction_free     # traction_free | roll_speed: outlet at the narrowest gap (2-D; see freefem/fem/plane_strain/forms.idp)
   mesh:
     inlet_nx: 20            # FEM inlet nodes across x (Mazor: 61 x 20 inlet nodes)
@@ -329,7 +325,7 @@ fem:
 
 # ----------------------------------------------------------------------------------------------
 # Materials stage (rules/materials.smk): plots of the DPC material fem.material and the closed-die
-# verification of freefem/common/dpc.idp against workflow_scripts/materials/dpc.py (docs/method.md §9).
+# verification of the FreeFEM return map (freefem/common/dpc_return.idp) against workflow_scripts/materials/dpc.py (docs/method.md §9).
 materials:
   plot_densities: [0.3, 0.4, 0.5, 0.6, 0.7, 0.8]   # -, relative densities of the p-q yield-surface plot
   die_check:                # FreeFEM closed-die case (freefem/materials/die_compaction.edp)

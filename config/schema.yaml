@@ -252,8 +252,7 @@ properties:
       friction_roll: {$ref: "#/$defs/nonnegative", maximum: 2}
       friction_cheek: {$ref: "#/$defs/nonnegative", maximum: 2}
       friction_chamber: {$ref: "#/$defs/nonnegative", maximum: 2, default: 0.0, description: "-, Coulomb friction of the chamber walls z1..z2 (Mazor: none)"}
-      cap_flow_rule: {enum: [associated, corner], description: "barotropic model only: where a deforming cell sits on the DPC cap (absent: associated in 3-D, corner in plane strain)"}
-      material_model: {enum: [barotropic, dpc], default: barotropic, description: "compaction model of the roll FEM: barotropic = rigid-plastic flow pinned to the DPC cap (fast); dpc = elastoplastic density-dependent Drucker-Prager Cap with the stress history carried by the material (plane strain only)"}
+      cap_flow_rule: {enum: [associated, corner], description: "where a deforming cell sits on the DPC cap (absent: associated in 3-D, corner in plane strain)"}
       mesh:
         type: object
         additionalProperties: false

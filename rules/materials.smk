@@ -1,5 +1,5 @@
 # Materials stage: the density-dependent DPC material of fem.material (workflow_scripts/materials/dpc.py,
-# freefem/common/dpc.idp) -- plots, closed-die curve and the FreeFEM-versus-Python die verification.
+# freefem/common/dpc.idp, dpc_return.idp) -- plots, closed-die curve and the FreeFEM-versus-Python die verification.
 #
 #   {RESULTS}/materials/die_freefem.csv        FreeFEM closed-die case (freefem/materials/die_compaction.edp)
 #   {RESULTS}/materials/die_curve.csv          Python closed-die curve: rho, axial/radial stress, p, q [Pa],

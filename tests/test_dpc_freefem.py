@@ -116,3 +116,80 @@ def test_materials_rule(tmp_path):
         assert (out / png).stat().st_size > 10_000
     curve = pd.read_csv(out / "die_curve.csv")
     assert curve["axial_stress"].is_monotonic_increasing and not curve.isna().any().any()
+
+
+PATH_EDP = """
+include "params.idp"
+include "common/dpc.idp"
+// one cell per strain path (the return runs over all cells of a P0 space at once)
+mesh Th = square(1, 1);
+fespace dpcSpace(Th, P0);
+include "common/dpc_return.idp"
+cout.precision(17);
+dpcSxx = 0; dpcSyy = 0; dpcSzz = 0; dpcSxy = 0; dpcSyz = 0; dpcSzx = 0; dpcRho = {rho0};
+dpcEzz = 0; dpcEyz = 0; dpcEzx = 0; dpcExx = 0;
+real[int] eyy = [{eyy}], exy = [{exy}];
+for (int n = 0; n < eyy.n; ++n) {{
+  // cell 0: the closed-die path throughout; cell 1: the same compaction, then the shear increments
+  dpcEyy[][0] = eyy[n]; dpcExy[][0] = 0;
+  dpcEyy[][1] = eyy[n]; dpcExy[][1] = exy[n];
+  int failed = dpcStressUpdateFields();
+  for (int k = 0; k < 2; ++k)
+    cout << "PATH " << k << " " << n << " " << failed << " " << dpcSxx[][k] << " " << dpcSyy[][k] << " "
+         << dpcSzz[][k] << " " << dpcSxy[][k] << " " << dpcRho[][k] << endl;
+}}
+"""
+
+
+def test_freefem_return_follows_the_python_reference_along_strain_paths(mat, tmp_path):
+    """The FreeFEM return (the compiled plugin the die case and the FEM call) driven increment by
+    increment along a closed-die path (rho 0.35 -> ~0.6, uniaxial strain) and along the same
+    compaction followed by isochoric shear (tensor shear increments, no volume change, into the
+    shear and transition regions): every stress component and the plastic density equal the Python
+    reference's (dpc.stress_update on the same increments) to 1e-4 of the largest stress, i.e. the
+    two implementations agree on the whole history, not only on one return."""
+    n_die, n_shear = 60, 40
+    eyy = [-0.009] * n_die + [0.0] * n_shear          # closed die: axial compaction only
+    exy = [0.0] * n_die + [0.004] * n_shear           # then shear at constant volume
+    write_params_idp(tmp_path / "params.idp", dpc.material_freefem_params(mat))
+    (tmp_path / "path.edp").write_text(PATH_EDP.format(rho0=0.35, eyy=", ".join(map(str, eyy)),
+                                                       exy=", ".join(map(str, exy))))
+    out = run_freefem(tmp_path / "path.edp", tmp_path)
+    rows = [list(map(float, line.split()[1:])) for line in out.splitlines() if line.startswith("PATH")]
+    assert len(rows) == 2 * (n_die + n_shear)
+    for cell, shear in ((0, False), (1, True)):
+        stress, rho = np.zeros((3, 3)), 0.35
+        regions = set()
+        ff = [r for r in rows if int(r[0]) == cell]
+        for n, r in enumerate(ff):
+            assert r[2] == 0                                   # every return converged
+            de = np.zeros((3, 3))
+            de[1, 1] = eyy[n]
+            if shear:
+                de[0, 1] = de[1, 0] = exy[n]
+            stress, rho, region = dpc.stress_update(mat, stress, de, rho)
+            regions.add(int(region))
+            scale = np.abs(stress).max()
+            np.testing.assert_allclose(r[3:7], [stress[0, 0], stress[1, 1], stress[2, 2], stress[0, 1]],
+                                       rtol=0, atol=1e-4 * scale)
+            assert r[7] == pytest.approx(rho, rel=1e-4)
+        assert 3 in regions                                    # the path compacts on the cap
+        if shear:
+            assert regions & {1, 2}, regions                   # and the shear leaves the cap
+    assert ff[n_die - 1][7] > 0.55                              # the die path reached rho > 0.55
+
+
+def test_plugin_builds_once_and_names_what_is_missing(tmp_path, monkeypatch):
+    """ensure_plugins compiles freefem/plugins/*.cpp into a fresh folder, leaves a current build
+    alone (same .so, untouched), and without ff-c++ on PATH refuses naming the packages to install."""
+    from workflow_scripts.common.freefem import FreeFemError, ensure_plugins
+
+    build = ensure_plugins(tmp_path / "build")
+    library = build / "dpc_return.so"
+    assert library.stat().st_size > 0
+    before = library.stat().st_mtime_ns
+    ensure_plugins(build)
+    assert library.stat().st_mtime_ns == before
+    monkeypatch.setenv("PATH", str(tmp_path / "empty"))
+    with pytest.raises(FreeFemError, match="libfreefem\\+\\+-dev g\\+\\+"):
+        ensure_plugins(tmp_path / "other")

@@ -22,7 +22,7 @@ RULE_TOOLS = {
 }
 TOOL_HINTS = {
     "liggghts": "apt-get install liggghts (or make setup)",
-    "FreeFem++": "apt-get install freefem++ libfreefem++ (or make setup)",
+    "FreeFem++": "apt-get install freefem++ libfreefem++ libfreefem++-dev g++ (or make setup)",
     "mpirun": "apt-get install openmpi-bin (or make setup), or set dem.mpi_processes: 1",
 }
 
@@ -86,6 +86,15 @@ def check(rules: Iterable[str], cfg: Mapping, results: str | Path) -> None:
     """Raise PreflightError listing every problem of the plan (tools, results folder)."""
     rules = list(rules)
     problems = missing_tools(rules, cfg)
+    freefem_rules = sorted(r for r in set(rules) if "FreeFem++" in RULE_TOOLS.get(r, ()))
+    if freefem_rules and not problems:
+        # the compiled DPC return map (freefem/plugins): built here once, not inside parallel jobs
+        from workflow_scripts.common.freefem import FreeFemError, ensure_plugins
+
+        try:
+            ensure_plugins()
+        except FreeFemError as exc:
+            problems.append(f"{exc} (needed by {', '.join(freefem_rules)})".replace("\n", " "))
     if rules:
         why = unwritable_folder(results)
         if why:

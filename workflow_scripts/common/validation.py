@@ -354,15 +354,12 @@ def check_feed_file(cfg: Mapping) -> list[ConfigProblem]:
 
 
 def check_fem_plane_strain(cfg: Mapping) -> list[ConfigProblem]:
-    """2-D FEM (freefem/plane_strain), and the elastoplastic model only there: the mesh is mirror-symmetric about y = 0 only with an odd
+    """2-D FEM (freefem/plane_strain): the mesh is mirror-symmetric about y = 0 only with an odd
     number of inlet nodes (a node on the axis), which the symmetric-feed verification needs; the
     recorded run needs at least one time step. The feed's mass balance is checked by the
     fem_mass_balance rule on the actual inlet file, before any solve."""
     fem = cfg["fem"]
     if int(fem.get("dimension", 3)) != 2:
-        if fem.get("material_model", "barotropic") == "dpc":
-            return [ConfigProblem("fem.material_model", "dpc", "the elastoplastic model runs in plane strain "
-                                  "only (fem.dimension = 2); the 3-D FEM has the barotropic model")]
         return []
     out = []
     ny = int(fem["mesh"]["inlet_ny"])

@@ -111,7 +111,6 @@ def fem_parameters(cfg: Mapping, inlet_file: str | Path) -> dict:
         # cap flow rule (freefem/barotropic_cap.idp): absent, associated in 3-D and corner in plane
         # strain (config/config.yaml has the measurements behind the per-dimension default)
         "capFlowAssociated": int(cap_flow_rule(fem) == "associated"),
-        "materialModel": int(fem["material_model"] == "dpc"),
         "inletNy": int(mesh["inlet_ny"]),
         "nRollSeg": int(mesh["n_axial"]),
         "rollGrading": grading,

@@ -1,6 +1,6 @@
 """Rule materials_die_freefem: the closed-die case in FreeFEM (freefem/materials/die_compaction.edp).
 
-Runs the FreeFEM return map of freefem/common/dpc.idp along a closed-die path with the material of
+Runs the FreeFEM return map (freefem/common/dpc_return.idp) along a closed-die path with the material of
 fem.material; the materials_report rule compares it with the Python reference.
 
 Standalone::

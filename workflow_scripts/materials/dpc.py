@@ -497,7 +497,7 @@ def stress_update(mat: Material, stress_n, strain_increment, rho_n: float):
 
     As :func:`stress_update_single`; if the return does not converge the increment is split into
     2, 4, ... MAX_SUBSTEPS equal substeps (an increment that converges is never split, so the
-    result equals the single backward-Euler step). Same rule as freefem/dpc.idp.
+    result equals the single backward-Euler step). Same rule as freefem/plugins/dpc_return.cpp.
     """
     stress_n = np.asarray(stress_n, dtype=float)
     de = np.asarray(strain_increment, dtype=float)
@@ -658,7 +658,8 @@ def closed_die_curve(mat: Material, rho, elastic: bool = True, steps_per_unit_st
 # ---------------------------------------------------------------------------------------------
 # FreeFEM parameters
 def material_freefem_params(mat: Material) -> dict:
-    """FreeFEM parameter names -> numbers for freefem/dpc.idp (written with write_params_idp).
+    """FreeFEM parameter names -> numbers for freefem/common/dpc.idp and dpc_return.idp (written with
+    write_params_idp).
 
     dpcRhoMin, dpcRhoMax, dpcAlpha, dpcTrueDensity, and for each function X in
     Cohesion, Beta, CapR, Pb, Young, Poisson: dpcXKind (0 poly, 1 exp_poly) and dpcXC0..dpcXC3.
