@@ -3,19 +3,18 @@
 # the gap series repeats, then two recorded screw periods (the ribbon's screw-period pattern). An
 # overlay on ci and ci-3d:
 #   snakemake --configfile config/scenes/ci.yaml config/scenes/ci-3d.yaml config/scenes/ci-3d-periodic.yaml --cores 2
-# The numbers below were measured on the former ci operating point (rolls 27 rpm, gap 2.25 mm,
-# velocity coupling: the FEM took in 1.86 x the DEM's solid flow); on the flux-coupled feed at 20 rpm /
-# 2 mm the spin-up and settling reach gap density 0.583 (balance 0.589) and the periodic record is to
-# be remeasured. Former measurement on the 2-core VM: ~36 min for bridge + FEM + plots + ribbon
-# (FEM ~35 min). 66 spin-up steps, 38 settling steps (9.5 s), periodic after 6 transient periods
-# (cycle change: density 9.5e-4, pressure 5.9e-3; period mass imbalance 0.03 %), 13 Picard maps per
-# step, no step above the solver tolerance. Recorded periods: mass in = out to 0.065 / 0.085 %,
-# period-mean gap density 0.72169 / 0.72182 (a-priori balance 0.7336), ribbon density 0.684-0.752.
-# The ribbon's spectral period of rho at the two edges is 1.268 +- 0.50 s and 1.264 +- 0.48 s
-# against T_S = 1.25 s (two periods resolve no finer); the gap lags the inlet by 0.34 s (density)
-# and 0.35 s (pressure). Both edges move in phase (correlation 0.994; the left runs 0.009 denser):
-# a breathing of the whole width, not the paper's alternating left-right pattern
-# (docs/decisions.md, "Known limits" in the README). The DEM + bridge of this chain make the
+# Measured on the flux-coupled ci point (rolls 20 rpm, gap 2 mm; FEM/DEM solid flow 0.992) on the
+# 2-core VM, the FEM sharing the machine with the test suite: FEM 56 min (bridge + FEM + plots +
+# ribbon ~65 min). 66 spin-up steps, 39 settling steps (9.75 s), periodic after 4 transient periods
+# (cycle change: density 1.2e-3, pressure 5.2e-3; period mass imbalance 0.10 %), 7-17 Picard maps
+# per step, no step above the solver tolerance. Recorded periods: mass in = out to 0.056 / 0.030 %,
+# period-mean gap density 0.58162 / 0.58147 (a-priori balance 0.5891, -1.3 %), gap pressure
+# 24.2 MPa, peak 32.5 MPa, roll force 6.08 kN, ribbon density 0.486-0.637. The spectral period of rho
+# at the two edges is 1.35 +- 0.62 s and 1.32 +- 0.56 s against T_S = 1.25 s (two periods resolve
+# no finer); the gap lags the inlet by 0.67 s (pressure) and 0.66 s (density). Both edges still move
+# in phase (correlation 0.88, the left 0.024 denser; 0.994 on the former velocity-coupled point):
+# a breathing of the whole width, not the paper's alternating left-right pattern (docs/decisions.md,
+# "Known limits" in the README). The DEM + bridge of this chain make the
 # committed inlet fixture tests/fixtures/ci3d_inlet/inlet_velocity.txt.
 scene: ci-3d-periodic
 fem:
