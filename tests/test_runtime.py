@@ -115,6 +115,7 @@ def test_podman_freefem_command(ci_cfg, monkeypatch, tmp_path):
         def wait(self, timeout=None):
             return 0
 
+    freefem.ensure_plugins()   # the plugin is built on the host (before which() is faked)
     monkeypatch.setattr(subprocess, "Popen", FakeProc)
     monkeypatch.setattr(shutil, "which", lambda name, *a, **k: None)
     workdir = tmp_path / "wd"
@@ -125,7 +126,8 @@ def test_podman_freefem_command(ci_cfg, monkeypatch, tmp_path):
     freefem.run_freefem(REPO_ROOT / "freefem" / "materials" / "die.edp", run_dir, cfg=cfg)
     opts, inner = podman_line(seen["cmd"])
     assert inner[0] == "FreeFem++" and inner[-1].endswith("die.edp")
-    assert f"FF_LOADPATH={freefem.FF_LOADPATH}" in opts
+    # the project's plugin folder first (built on the host, mounted with the repository)
+    assert f"FF_LOADPATH={freefem.PLUGIN_BUILD_DIR};{freefem.FF_LOADPATH}" in opts
     assert f"FF_INCLUDEPATH={freefem.FREEFEM_DIR}" in opts
     assert f"{run_dir}:{run_dir}" in mounts(opts) and f"{workdir}:{workdir}" in mounts(opts)
     assert opts[opts.index("-w") + 1] == str(run_dir)

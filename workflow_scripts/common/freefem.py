@@ -82,10 +82,9 @@ def freefem_executable(cfg: Mapping | None = None) -> str:
 
 
 def _plugin_digest(source: Path) -> str:
-    """Source and FreeFEM version: a new FreeFEM package rebuilds the plugins."""
-    version = subprocess.run(["dpkg-query", "-W", "-f=${Version}", "libfreefem++-dev"], capture_output=True,
-                             text=True).stdout if shutil.which("dpkg-query") else ""
-    return hashlib.sha256(source.read_bytes() + version.encode()).hexdigest()
+    """Source and FreeFEM's plugin header: a new FreeFEM package rebuilds the plugins."""
+    header = FF_HEADER.read_bytes() if FF_HEADER.exists() else b""
+    return hashlib.sha256(source.read_bytes() + hashlib.sha256(header).digest()).hexdigest()
 
 
 def ensure_plugins(build_dir: Path = PLUGIN_BUILD_DIR) -> Path:
