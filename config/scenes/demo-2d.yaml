@@ -15,6 +15,8 @@ fem:
   # KNOWN FAILURE on the flux-coupled feed at 2 mm (FEM/DEM solid flow 0.996; the balance asks
   # 0.3987): after the 300 spin-up steps the gap density is 0.39796 (-0.2 %) at 4.14 MPa, but mass
   # out / in is 1.0064 (tolerance 0.5 %) and the Picard residual 9.1e-4 after 40 maps (tolerance
-  # 1e-4), so fem_solve refuses the result. A larger Picard budget or a longer spin-up is untested.
+  # 1e-4), so fem_solve refuses the result. A larger Picard budget does not help: with
+  # fem.solver.max_iterations 80 the residual at spin-up step 154 is 9.7e-4 (7.2e-4 with 40); a
+  # longer spin-up is untested.
   time: {mode: steady, screw_periods: 1, spinup_max_steps: 300, spinup_tolerance: 0.005, spinup_cfl: 0.5, spinup_step: 2.0}
   solver: {tolerance: 1.0e-4, max_iterations: 40, slip_regularization: 1.0e-3}
