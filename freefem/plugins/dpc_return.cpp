@@ -108,23 +108,23 @@ void flow(const Params &P, double p, double q, double &nv, double &nq) {
   if (n > 0) { nv /= n; nq /= n; } else { nv = 1.0; nq = 0.0; }
 }
 
-struct Point { double p, q, rho; };
+// a returned state and the material at its density (evaluated once: params() is the hot path)
+struct Point { double p, q, rho; Params P; };
 
 inline double &at(KNM<double> &s, long i, long j) { return s(i, j); }
 
 Point returnState(const Material &m, double dv, double ds, double evtr, double eqtr, double rhon) {
   double rho = rhon * std::exp(dv);
   Params P = params(m, rho);
-  return {P.K * (evtr - dv), 3.0 * P.G * (eqtr - ds), rho};
+  return {P.K * (evtr - dv), 3.0 * P.G * (eqtr - ds), rho, P};
 }
 
 void residual(const Material &m, double dv, double ds, double evtr, double eqtr, double rhon, double scale,
               double r[2]) {
   Point s = returnState(m, dv, ds, evtr, eqtr, rhon);
-  Params P = params(m, s.rho);
   double nv, nq;
-  flow(P, s.p, s.q, nv, nq);
-  r[0] = yieldF(m, P, s.p, s.q) / scale;
+  flow(s.P, s.p, s.q, nv, nq);
+  r[0] = yieldF(m, s.P, s.p, s.q) / scale;
   r[1] = dv * nq - ds * nv;
 }
 
@@ -200,7 +200,7 @@ Result returnPQ(const Material &m, double evtr, double eqtr, double rhon) {
     return out;
   }
   Point s = returnState(m, x0, x1, evtr, eqtr, rhon);
-  out = {s.p, s.q, s.rho, x0, x1, region(m, params(m, s.rho), s.p), converged ? it : -1};
+  out = {s.p, s.q, s.rho, x0, x1, region(m, s.P, s.p), converged ? it : -1};
   if (!(std::isfinite(s.p) && std::isfinite(s.q) && std::isfinite(s.rho))) out.iterations = -1;
   return out;
 }
