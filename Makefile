@@ -61,9 +61,12 @@ scene-file:
 run: scene-file setup
 	$(VENV)/bin/snakemake --configfile config/scenes/$(SCENE).yaml --cores $(CORES) --printshellcmds
 
-# pytest exits 5 when it collects no tests: report that as a failure, never as a pass.
+# The test files run in TEST_WORKERS parallel processes (pytest-xdist), a file per worker at a time
+# (--dist loadfile: a module's shared fixture, e.g. a DEM run, is made once). pytest exits 5 when it
+# collects no tests: report that as a failure, never as a pass.
+TEST_WORKERS ?= $(CORES)
 test: setup lint
-	@$(VENV)/bin/python -m pytest -ra; rc=$$?; \
+	@$(VENV)/bin/python -m pytest -ra -n $(TEST_WORKERS) --dist loadfile; rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi; exit $$rc
 
 validate: scene-file venv
