@@ -177,3 +177,44 @@ def test_steady_mode_writes_the_spun_up_state_once(steady_run):
     out, s = steady_run
     gap = pd.read_csv(out / "gap.csv")
     assert len(gap) == 1 and gap["time"].iloc[0] == 0.0 and s["steps"] == 1
+
+
+def test_gap_density_without_a_prefilled_nip(steady_run, tmp_path):
+    # fem.time.prefill_nip false: the spin-up starts from the inlet density everywhere, so the nip
+    # must fill itself from the feed. The steady state does not depend on the start: the same 2 %
+    # of the mass balance as the prefilled run, and the same state as it to the spin-up tolerance
+    # (3e-3 on rho_gap, as for another pseudo-time step above).
+    _, s1 = steady_run
+    s2 = run_steady(steady_config(mode="steady", prefill_nip=False), tmp_path)
+    assert s2["spinup_converged"] and s2["nonconverged_steps"] == 0
+    assert s2["gap_density"] == pytest.approx(s2["gap_density_mass_balance"], rel=0.02)
+    assert s2["gap_density"] == pytest.approx(s1["gap_density"], rel=3e-3)
+
+
+def test_material_range_is_recorded_and_consistent(steady_run):
+    # the stage reports where the material was used beyond its calibrated range: the ribbon (here
+    # the one steady gap density) inside it, and FreeFEM's counter of extended evaluations agrees
+    # with the final field (a final density below the range implies counted evaluations there)
+    from workflow_scripts.common.config import REPO_ROOT
+    from workflow_scripts.materials.dpc import load_material
+    _, s = steady_run
+    mat = load_material(REPO_ROOT / "config/materials/mcc_ph101.yaml")
+    assert s["material_density_range"] == pytest.approx([mat.rho_min, mat.rho_max])
+    assert s["ribbon_density_min"] == pytest.approx(s["gap_density"]) == pytest.approx(s["ribbon_density_max"])
+    assert mat.rho_min <= s["ribbon_density_min"] <= mat.rho_max
+    assert 0 < s["domain_density_min"] <= s["gap_density"] <= s["domain_density_max"] < 1
+    if s["domain_density_min"] < mat.rho_min or s["domain_density_max"] > mat.rho_max:
+        assert s["extended_density_evaluations"] > 0
+
+
+def test_a_ribbon_outside_the_material_range_is_refused(tmp_path, capsys):
+    from workflow_scripts.fem.plane_strain import FemError, check_material_range
+    base = {"material_density_range": [0.30, 0.93], "domain_density_min": 0.31, "domain_density_max": 0.80,
+            "ribbon_density_min": 0.62, "ribbon_density_max": 0.80, "extended_density_evaluations": 0}
+    check_material_range(base, tmp_path)   # inside: silent
+    assert capsys.readouterr().err == ""
+    check_material_range({**base, "domain_density_min": 0.28, "extended_density_evaluations": 12}, tmp_path)
+    assert "12 cell evaluations" in capsys.readouterr().err   # feed zone beyond the range: reported
+    for lo, hi in ((0.62, 0.95), (0.29, 0.80)):
+        with pytest.raises(FemError, match=r"ribbon density .* leaves the material's calibrated range \[0.3, 0.93\]"):
+            check_material_range({**base, "ribbon_density_min": lo, "ribbon_density_max": hi}, tmp_path)

@@ -402,9 +402,45 @@ def convert_outputs(run_dir: Path, out_dir: Path, params: Mapping, balance: Mapp
         "triangles": int(info["triangles"]),
         **recorded_periods(rec, params.get("stepsPerPeriod", 1) if int(params.get("nTransientMax", 0)) > 0 else 1),
         **solver_record(info, rec, spin, wall_seconds, balance),
+        **material_range_record(info, gap["rho"], params),
     }
     write_stage_tables(out_dir, gap, profile, mass, summary, steps)
     return summary
+
+
+def material_range_record(info: Mapping, ribbon_density: np.ndarray, params: Mapping) -> dict:
+    """Where the run used the material beyond its calibrated density range [dpcRhoMin, dpcRhoMax].
+
+    The flow rule extends the strengths as power laws beyond the range (freefem/common/barotropic_cap.idp);
+    the feed zone may dilate below the inlet density (= the range's lower end for MCC) and uses that
+    extension. ``ribbon_density``: every recorded gap density (2-D: section means; 3-D: across the width).
+    Summary keys: the range, the final domain extremes, the ribbon extremes, and the count of cell
+    evaluations beyond the range."""
+    lo, hi = float(params["dpcRhoMin"]), float(params["dpcRhoMax"])
+    rib = np.asarray(ribbon_density, float)
+    return {"material_density_range": [lo, hi],
+            "domain_density_min": float(info.get("density_min", float("nan"))),
+            "domain_density_max": float(info.get("density_max", float("nan"))),
+            "ribbon_density_min": float(rib.min()), "ribbon_density_max": float(rib.max())}
+
+
+def check_material_range(summary: Mapping, run_dir: Path, label: str = "FEM") -> None:
+    """Refuse (FemError) a ribbon whose density leaves the material's calibrated range: its pressure
+    and density would rest on the power-law extension, not on data. A domain beyond the range (the
+    dilated feed zone) is reported on stderr, not refused: the extension there is a decision
+    (docs/decisions.md, "Densities outside the calibrated range")."""
+    lo, hi = summary["material_density_range"]
+    r_min, r_max = summary["ribbon_density_min"], summary["ribbon_density_max"]
+    if not (lo <= r_min and r_max <= hi):
+        raise FemError(f"{label} ribbon density {r_min:.4g} ... {r_max:.4g} leaves the material's calibrated range "
+                       f"[{lo:g}, {hi:g}] (fem.material relative_density_range): the roll pressure there is "
+                       f"extrapolated. Raw tables: {run_dir}. Lower the feed or widen the gap (fem/mass_balance.json "
+                       f"gives the density the balance asks), or calibrate the material over the ribbon's range.")
+    d_min, d_max = summary["domain_density_min"], summary["domain_density_max"]
+    if summary.get("extended_density_evaluations", 0) > 0 or d_min < lo or d_max > hi:
+        print(f"rollsim FEM note: {summary.get('extended_density_evaluations', 0)} cell evaluations used the material "
+              f"beyond its calibrated range [{lo:g}, {hi:g}] (final domain density {d_min:.4g} ... {d_max:.4g}); "
+              f"the ribbon ({r_min:.4g} ... {r_max:.4g}) is inside it.", file=sys.stderr)
 
 
 def check_recorded_run(cfg: Mapping, summary: Mapping, params: Mapping, vz: np.ndarray, run_dir: Path,
@@ -508,4 +544,5 @@ def run_fem2d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
     shutil.copytree(run_dir / "vtk", vtk_out)
     if require_steady:
         check_recorded_run(cfg, summary, params, vz, run_dir)
+    check_material_range(summary, run_dir)
     return summary

@@ -46,10 +46,12 @@ from workflow_scripts.fem.balance import check_feed, physical_time_step
 from workflow_scripts.fem.plane_strain import (
     FemError,
     _read_info,
+    check_material_range,
     check_recorded_run,
     end_of_gross_slip,
     fem_parameters,
     material_parameters,
+    material_range_record,
     neutral_angle,
     recorded_periods,
     roll_force_torque,
@@ -213,6 +215,7 @@ def convert_outputs(run_dir: Path, out_dir: Path, params: Mapping, balance: Mapp
         "tetrahedra": int(info["tetrahedra"]),
         **recorded_periods(rec, params.get("stepsPerPeriod", 1) if int(params.get("nTransientMax", 0)) > 0 else 1),
         **solver_record(info, rec, spin, wall_seconds, balance),
+        **material_range_record(info, gap["rho"], params),
     }
     write_stage_tables(out_dir, gap, profile, mass, summary, steps)
     return summary
@@ -262,6 +265,7 @@ def run_fem3d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
             check_recorded_run(cfg, summary, params, vz, run_dir, label="3-D FEM")
         except FemError as exc:
             raise FemError(f"{exc}{overfeed_hint(summary, balance)}") from None
+    check_material_range(summary, run_dir, label="3-D FEM")
     return summary
 
 
