@@ -51,7 +51,7 @@ from workflow_scripts.common.atomic import (
     write_parquet_atomic,
 )
 from workflow_scripts.common.config import REPO_ROOT
-from workflow_scripts.common.freefem import FREEFEM_DIR, run_freefem, write_params_idp
+from workflow_scripts.common.freefem import FREEFEM_DIR, FreeFemError, run_freefem, write_params_idp
 from workflow_scripts.feed.inlet_field import (
     read_inlet_velocity,
     require_config_inlet_nodes,
@@ -443,6 +443,29 @@ def check_material_range(summary: Mapping, run_dir: Path, label: str = "FEM") ->
               f"the ribbon ({r_min:.4g} ... {r_max:.4g}) is inside it.", file=sys.stderr)
 
 
+# FreeFEM's own refusals (the "Error: ..." line of freefem/**) -> what to change
+FREEFEM_FAILURE_HINTS = (
+    ("spin-up", "the pseudo-time spin-up diverged: lower fem.time.spinup_cfl or fem.time.spinup_step, refine "
+                "fem.mesh, or lower the feed (fem/mass_balance.json gives the gap density it asks)"),
+    ("density left (0, 1)", "shorten fem.time.step"),
+    ("linear solve", "a singular or ill-conditioned system: check fem.solver.contact_penalty and the mesh (fem.mesh)"),
+    ("inlet", "the inlet file does not match the FEM mesh: rerun feed_inlet / bridge_regrid with this fem.mesh"),
+    ("rolls meet the chamber walls", "check geometry.rolls and geometry.chamber"),
+    ("cheek plates", "check geometry.rolls.width against geometry.chamber.side"),
+    ("cap curve", "check the material file (fem.material): p_b(rho) must increase"),
+)
+
+
+def freefem_failure(exc: Exception, run_dir: Path, label: str = "FEM") -> "FemError":
+    """One-line FemError for a failed FreeFEM run: FreeFEM's last "Error:" line, the raw folder, what
+    to change (FREEFEM_FAILURE_HINTS). The full output stays in the rule's log and ``run_dir``."""
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+    error = next((line for line in reversed(lines) if line.startswith("Error")), lines[0] if lines else str(exc))
+    hint = next((h for key, h in FREEFEM_FAILURE_HINTS if key in error),
+                "FreeFEM's output is in the rule's log (logs/fem_solve.log)")
+    return FemError(f"{label} stopped: {error} (raw tables: {run_dir}); {hint}")
+
+
 def check_recorded_run(cfg: Mapping, summary: Mapping, params: Mapping, vz: np.ndarray, run_dir: Path,
                        label: str = "FEM") -> None:
     """Refuse (FemError) a run that did not reach, or did not keep, a converged steady state.
@@ -535,7 +558,10 @@ def run_fem2d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
     (run_dir / "vtk").mkdir(parents=True)
     write_params_idp(run_dir / "params.idp", params, header=f"rollsim FEM, scene {cfg.get('scene', '?')}")
     t0 = time.perf_counter()
-    run_freefem(SCRIPT_2D, run_dir, log=log, echo=echo, cfg=cfg)
+    try:
+        run_freefem(SCRIPT_2D, run_dir, log=log, echo=echo, cfg=cfg)
+    except FreeFemError as exc:
+        raise freefem_failure(exc, run_dir) from None
     wall = time.perf_counter() - t0
     summary = convert_outputs(run_dir, out_dir, params, balance, wall)
     vtk_out = out_dir / "vtk"

@@ -37,7 +37,7 @@ import numpy as np
 import pandas as pd
 
 from workflow_scripts.common.atomic import write_text_atomic
-from workflow_scripts.common.freefem import FREEFEM_DIR, run_freefem, write_params_idp
+from workflow_scripts.common.freefem import FREEFEM_DIR, FreeFemError, run_freefem, write_params_idp
 from workflow_scripts.feed.inlet_field import (
     read_inlet_velocity,
     require_config_inlet_nodes,
@@ -50,6 +50,7 @@ from workflow_scripts.fem.plane_strain import (
     check_recorded_run,
     end_of_gross_slip,
     fem_parameters,
+    freefem_failure,
     material_parameters,
     material_range_record,
     neutral_angle,
@@ -252,7 +253,10 @@ def run_fem3d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
     write_params_idp(run_dir / "params.idp", params, header=f"rollsim 3-D FEM, scene {cfg.get('scene', '?')}")
     write_element_idp(run_dir / "velocity_element.idp", element)
     t0 = time.perf_counter()
-    run_freefem(SCRIPT_3D, run_dir, log=log, echo=echo, cfg=cfg)
+    try:
+        run_freefem(SCRIPT_3D, run_dir, log=log, echo=echo, cfg=cfg)
+    except FreeFemError as exc:
+        raise freefem_failure(exc, run_dir, label="3-D FEM") from None
     wall = time.perf_counter() - t0
     threshold = float(cfg["fem"]["output"]["slip_threshold"])
     summary = convert_outputs(run_dir, out_dir, params, balance, wall, element, threshold)
