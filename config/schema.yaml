@@ -182,7 +182,7 @@ properties:
           interval: {$ref: "#/$defs/positive", default: 0.05, description: "s, top-up period"}
       profile_every: {type: integer, minimum: 1, default: 5, description: "output intervals between profile/ snapshots"}
       restart_every: {type: integer, minimum: 1, default: 50, description: "output intervals between restart files"}
-      neighbor_skin_ratio: {type: number, exclusiveMinimum: 0, maximum: 2, default: 1.0, description: "-, LIGGGHTS neighbour skin as a multiple of the largest particle radius"}
+      neighbor_skin_ratio: {type: number, exclusiveMinimum: 0, maximum: 2, default: 0.4, description: "-, LIGGGHTS neighbour skin as a multiple of the largest particle radius"}
       mpi_processes: {type: integer, minimum: 1, maximum: 64, default: 1, description: "LIGGGHTS MPI processes (mpirun -np)"}
       knobs:
         type: object
@@ -290,7 +290,7 @@ properties:
         properties:
           tolerance: {type: number, exclusiveMinimum: 0, maximum: 0.1}
           max_iterations: {type: integer, minimum: 1, maximum: 10000}
-          spinup_tolerance: {type: number, exclusiveMinimum: 0, maximum: 0.1, default: 1.0e-3, description: "-, nonlinear tolerance during the spin-up"}
+          spinup_tolerance: {type: number, exclusiveMinimum: 0, maximum: 0.1, default: 1.0e-4, description: "-, nonlinear tolerance during the spin-up"}
           spinup_far_tolerance: {type: number, exclusiveMinimum: 0, maximum: 0.1, default: 1.0e-3, description: "-, 3-D: nonlinear tolerance of spin-up steps whose mass imbalance is above fem.time.spinup_far_imbalance"}
           frozen_matrix_contraction: {type: number, minimum: 0, maximum: 1, default: 0.9, description: "-, 3-D: a Picard map reuses the last factorised matrix while each map reduces the residual by at least this factor (0: refactorise every map)"}
           anderson_depth: {type: integer, minimum: 1, maximum: 50, default: 5, description: "Anderson-mixing history length"}

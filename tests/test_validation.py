@@ -2,6 +2,7 @@
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -101,3 +102,36 @@ def test_periodic_dem_feed_needs_a_step_dividing_the_screw_period():
     validate_config(load_config("ci", {"fem": {"time": {"mode": "periodic", "step": 0.0125}}}))
     # a uniform feed has one phase: no transient periods, any step
     validate_config(load_config("uniform-feed", {"fem": {"time": {"mode": "periodic", "step": 0.03}}}))
+
+
+def test_schema_defaults_agree_with_the_base_config():
+    # a default in config/schema.yaml fills a key an overlay-only config leaves out; where
+    # config/config.yaml sets the same key, the two must agree, or a config built without the base
+    # file (a test, a stage run standalone) silently runs other numbers
+    import yaml
+
+    from workflow_scripts.common.config import BASE_CONFIG
+    from workflow_scripts.common.validation import SCHEMA
+
+    schema = yaml.safe_load(Path(SCHEMA).read_text())
+    base = yaml.safe_load(Path(BASE_CONFIG).read_text())
+
+    def defaults(node, path=()):
+        for key, sub in (node.get("properties") or {}).items():
+            if isinstance(sub, dict):
+                if "default" in sub and not isinstance(sub["default"], dict):   # {} = the section, filled below
+                    yield path + (key,), sub["default"]
+                yield from defaults(sub, path + (key,))
+
+    checked, differ = 0, []
+    for path, default in defaults(schema):
+        node = base
+        for key in path:
+            node = node.get(key) if isinstance(node, dict) else None
+        if node is None:
+            continue
+        checked += 1
+        if node != default:
+            differ.append((".".join(path), default, node))
+    assert checked > 50          # the walk reaches the nested sections
+    assert differ == [], f"schema default != config.yaml: {differ}"
