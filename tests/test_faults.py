@@ -12,6 +12,9 @@ test is tests/test_dem.py::test_resume_after_kill.
   (docs/troubleshooting.md, "Resuming"); after it, ``--rerun-incomplete`` finishes the run with the
   same bytes.
 * A second invocation while one runs: refused by the lock, the first one finishes unharmed.
+* The bridge's coarse graining (ci scene, the committed DEM fixture standing in for LIGGGHTS) killed
+  with SIGKILL mid-run: no output of it is left, and the rerun hands the FEM the inlet file of an
+  uninterrupted run, byte for byte.
 """
 import os
 import shutil
@@ -32,22 +35,34 @@ FEM_TABLES = ("gap.csv", "roll_profile.csv", "mass_flux.csv", "solver_history.cs
 TARGET = [f"results/{SCENE}/fem/summary.json"]
 
 
+FIXTURE = Path(__file__).resolve().parent / "fixtures" / "dem_ci"
+BRIDGE_TARGET = ["results/ci/bridge/inlet_velocity_dem.txt"]
+BRIDGE_RULES = ["bridge_steady_state", "bridge_coarse_grain", "bridge_phase_average", "bridge_regrid"]
+# a fine CG grid, so the coarse graining runs long enough (several seconds) to be killed in the middle
+FINE_CG = {"coarse_graining": {"nx": 200, "ny": 130}}
+
+
 def fem_dir(root: Path) -> Path:
     return root / "results" / SCENE / "fem"
 
 
 def freefem_pids_under(root: Path) -> list[int]:
     """PIDs of FreeFem++ processes whose working directory is inside ``root``."""
+    return pids_under(root, lambda argv: argv[0].endswith(b"FreeFem++"))
+
+
+def pids_under(root: Path, match) -> list[int]:
+    """PIDs of processes whose working directory is inside ``root`` and whose argv ``match``es."""
     pids = []
     for proc in Path("/proc").iterdir():
         if not proc.name.isdigit():
             continue
         try:
-            cmd = (proc / "cmdline").read_bytes().split(b"\0")[0]
+            argv = (proc / "cmdline").read_bytes().split(b"\0")
             cwd = os.readlink(proc / "cwd")
         except OSError:
             continue
-        if cmd.endswith(b"FreeFem++") and cwd.startswith(str(root)):
+        if argv and argv[0] and cwd.startswith(str(root)) and match(argv):
             pids.append(int(proc.name))
     return pids
 
@@ -125,3 +140,38 @@ def test_a_second_invocation_on_the_same_folder_is_refused(reference, tmp_path):
     out, _ = first.communicate(timeout=600)
     assert first.returncode == 0, out[-3000:]
     assert table_bytes(tmp_path) == reference
+
+
+def ci_bridge_folder(root: Path) -> None:
+    """The ci DEM machine and the committed DEM fixture in place of the LIGGGHTS run."""
+    run_snakemake(root, ["geometry_dem"], scene="ci", extra=["--allowed-rules", "geometry_dem"])
+    dem = root / "results" / "ci" / "dem"
+    shutil.copytree(FIXTURE, dem)
+    for path in [dem, *dem.rglob("*")]:     # newer than the machine it was made with
+        os.utime(path)
+
+
+def test_bridge_killed_hard_leaves_no_output_and_the_rerun_is_identical(tmp_path):
+    ref, hit = tmp_path / "uninterrupted", tmp_path / "killed"
+    for root in (ref, hit):
+        ci_bridge_folder(root)
+    run_snakemake(ref, BRIDGE_TARGET, scene="ci", overrides=FINE_CG, extra=["--allowed-rules", *BRIDGE_RULES])
+    cmd = snakemake_cmd(hit, "ci", FINE_CG, ["--cores", "1", *BRIDGE_TARGET, "--allowed-rules", *BRIDGE_RULES])
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            stdin=subprocess.DEVNULL, start_new_session=True)
+    is_cg = lambda argv: any(a.endswith(b"coarse_grain.py") for a in argv)   # Snakemake's copy of the rule script
+    t_end, pids = time.monotonic() + 300, []
+    while time.monotonic() < t_end and not pids and proc.poll() is None:
+        pids = pids_under(hit, is_cg)
+        time.sleep(0.1)
+    assert pids, f"bridge_coarse_grain did not start:\n{proc.communicate()[0][-3000:]}"
+    time.sleep(1.0)   # mid-run (FINE_CG: ~4-6 s of coarse graining)
+    for pid in pids_under(hit, is_cg):
+        os.kill(pid, signal.SIGKILL)
+    out, _ = proc.communicate(timeout=120)
+    assert proc.returncode != 0 and "Error in rule bridge_coarse_grain" in out, out[-3000:]
+    bridge = hit / "results" / "ci" / "bridge"
+    assert not (bridge / "cg_snapshots.npz").exists() and not (bridge / "inlet_velocity_dem.txt").exists()
+    run_snakemake(hit, BRIDGE_TARGET, scene="ci", overrides=FINE_CG, extra=["--allowed-rules", *BRIDGE_RULES])
+    for name in ("inlet_velocity_dem.txt", "steady_state.json"):
+        assert (bridge / name).read_bytes() == (ref / "results" / "ci" / "bridge" / name).read_bytes(), name

@@ -120,6 +120,10 @@ def ensure_plugins(build_dir: Path = PLUGIN_BUILD_DIR) -> Path:
     return build_dir
 
 
+# thread counts of the BLAS libraries FreeFEM's MUMPS_seq may load (Debian: OpenBLAS)
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
 def run_freefem(script: str | Path, workdir: str | Path, log: str | Path | None = None,
                 args: list[str] | None = None, timeout: float | None = None,
                 echo: bool = False, cfg: Mapping | None = None) -> str:
@@ -132,8 +136,12 @@ def run_freefem(script: str | Path, workdir: str | Path, log: str | Path | None 
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     plugins = ensure_plugins()
-    # FreeFEM separates FF_LOADPATH entries with ';'
-    ff_env = {"FF_LOADPATH": f"{plugins};{FF_LOADPATH}", "FF_INCLUDEPATH": str(FREEFEM_DIR)}
+    # FreeFEM separates FF_LOADPATH entries with ';'. One BLAS thread: MUMPS_seq's dense kernels
+    # round differently with another thread count, and the spin-up then ends on another step
+    # (uniform-feed, 21 x 24: ribbon density 0.569966 with one OpenBLAS thread, 0.569771 with two),
+    # so a standalone run must use the one thread a Snakemake job gets (rules: threads 1).
+    ff_env = {"FF_LOADPATH": f"{plugins};{FF_LOADPATH}", "FF_INCLUDEPATH": str(FREEFEM_DIR),
+              **{name: "1" for name in BLAS_THREAD_VARIABLES}}
     env = {**os.environ, **ff_env}
     cmd = [freefem_executable(cfg), "-nw", "-ne", "-v", "0", str(script)] + list(args or [])
     cmd = runtime.wrap(cmd, cfg, cwd=workdir, env=ff_env, mounts=[script.parent, plugins])
