@@ -418,6 +418,35 @@ def test_unwritable_results_folder_is_refused_before_any_job(tmp_path, blocker):
 
 
 @pytest.mark.tool
+@pytest.mark.parametrize("size", ["16k", "64k"])
+def test_full_disk_fails_the_job_in_one_line_and_leaves_no_partial_output(tmp_path, size):
+    """results/ on a tmpfs of ``size`` (the FEM chain of uniform-feed writes ~0.3 MB): the job that
+    meets the full disk fails with one line naming its rule and the cause (Snakemake removes its
+    declared outputs), and no tmp file of an atomic write is left behind."""
+    run_dir = tmp_path / "run"
+    results = run_dir / "results"
+    results.mkdir(parents=True)
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(results)],
+                             capture_output=True, text=True)
+    if mounted.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here (needs root and CAP_SYS_ADMIN): {mounted.stderr.strip()}")
+    try:
+        proc = run_snakemake(run_dir, ["results/uniform-feed/fem/summary.json"], scene="uniform-feed",
+                             overrides={"fem": {"mesh": {"inlet_ny": 11, "n_axial": 16}}}, check=False, timeout=600)
+        left = sorted(str(p.relative_to(results)) for p in results.rglob("*"))
+    finally:
+        subprocess.run(["umount", str(results)], check=True)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode != 0
+    failed = [ln for ln in out.splitlines() if ln.startswith("rollsim: rule ")]
+    assert failed and "No space left on device" in failed[0], out[-3000:]
+    rule = failed[0].split()[2]
+    assert f"Error in rule {rule}" in out
+    assert not [p for p in left if ".tmp" in p], left
+    assert "Traceback" not in proc.stderr.split("Error in rule")[0]
+
+
+@pytest.mark.tool
 def test_unwritable_results_folder_without_root_permission(tmp_path):
     if os.geteuid() == 0:
         pytest.skip("root writes into read-only folders; the file-in-the-way cases above cover root runs")

@@ -20,7 +20,6 @@ Standalone::
 """
 # No `from __future__` import here: Snakemake's script: directive prepends its preamble to this file.
 import argparse
-import os
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +29,7 @@ from workflow_scripts.bridge.screw_average import (
     phase_average,
     phase_sampling,
 )
-from workflow_scripts.common.atomic import read_npz, savefig_atomic, write_npz_atomic
+from workflow_scripts.common.atomic import read_npz, savefig_atomic, write_atomic, write_npz_atomic, write_text_atomic
 from workflow_scripts.common.entry import run_stage
 
 
@@ -98,17 +97,14 @@ def write_vtk(out: dict, z: float, directory: Path) -> Path:
                 "undefined": out["mask"][q].ravel().astype(np.int32), "turns": out["count"][q].ravel()}
         if "solid_flux" in out:
             data["solid_flux_z"] = out["solid_flux"][q, 2].ravel()
-        tmp = directory / (name + ".tmp.vtu")
-        meshio.write(tmp, meshio.Mesh(points, [("quad", quads)], point_data=data), binary=True)
-        os.replace(tmp, directory / name)
+        write_atomic(directory / name, lambda tmp: meshio.write(tmp, meshio.Mesh(points, [("quad", quads)],
+                                                                               point_data=data), binary=True),
+                     directory / (name + ".tmp.vtu"))
         entries.append(f'    <DataSet timestep="{float(t)!r}" part="0" file="{name}"/>')
     pvd = directory / "phase_average.pvd"
     text = ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n  <Collection>\n'
             + "\n".join(entries) + "\n  </Collection>\n</VTKFile>\n")
-    tmp = directory / "phase_average.pvd.tmp"
-    tmp.write_text(text)
-    os.replace(tmp, pvd)
-    return pvd
+    return write_text_atomic(pvd, text)
 
 
 def plot_fig8(out: dict, meta: dict, path) -> None:

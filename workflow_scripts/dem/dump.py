@@ -270,12 +270,11 @@ def format_snapshot(step: int, box: np.ndarray, columns: dict[str, np.ndarray]) 
 
 def write_dump(path: str | Path, snapshots: Sequence[tuple[int, np.ndarray, dict]]) -> Path:
     """Write (step, box, columns) snapshots to one file, atomically."""
-    import os
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as fh:
-        for step, box, cols in snapshots:
-            fh.write(format_snapshot(step, box, cols))
-    os.replace(tmp, path)
-    return path
+    from workflow_scripts.common.atomic import write_atomic
+
+    def write(tmp):
+        with open(tmp, "w") as fh:
+            for step, box, cols in snapshots:
+                fh.write(format_snapshot(step, box, cols))
+
+    return write_atomic(path, write)

@@ -26,11 +26,12 @@ compaction in the inlet corners). Metadata goes to a JSON sidecar ``inlet_veloci
 
 import json
 import math
-import os
 from pathlib import Path
 from typing import Mapping
 
 import numpy as np
+
+from workflow_scripts.common.atomic import write_atomic, write_text_atomic
 
 
 def screw_period(cfg: Mapping) -> float:
@@ -199,22 +200,20 @@ def write_inlet_velocity(path: str | Path, nodes: np.ndarray, times: np.ndarray,
         raise ValueError(f"inlet velocity has {bad} non-finite values: refusing to write {path}")
     if period <= 0 or np.any(times < 0) or np.any(times >= period):
         raise ValueError(f"phase times must lie in [0, period={period}) s")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    with open(tmp, "w") as fh:
-        fh.write(f"{len(times)} {len(nodes)} {float(period)!r}\n")
-        np.savetxt(fh, nodes, fmt="%.10e")
-        for t, row in zip(times, vz):
-            fh.write(f"{float(t)!r}\n")
-            np.savetxt(fh, row, fmt="%.10e")
-    os.replace(tmp, path)
+
+    def write(tmp):
+        with open(tmp, "w") as fh:
+            fh.write(f"{len(times)} {len(nodes)} {float(period)!r}\n")
+            np.savetxt(fh, nodes, fmt="%.10e")
+            for t, row in zip(times, vz):
+                fh.write(f"{float(t)!r}\n")
+                np.savetxt(fh, row, fmt="%.10e")
+
+    write_atomic(path, write)
     meta = dict(metadata or {})
     meta.update(n_phases=len(times), n_nodes=len(nodes), period=float(period),
                 vz_min=float(vz.min()), vz_max=float(vz.max()), vz_mean=float(vz.mean()))
-    side = path.with_suffix(".json")
-    tmp = side.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(meta, indent=2) + "\n")
-    os.replace(tmp, side)
+    write_text_atomic(path.with_suffix(".json"), json.dumps(meta, indent=2) + "\n")
     return path
 
 

@@ -23,14 +23,13 @@ on the +x axis at the screw tip z1.
 
 import argparse
 import math
-import os
 import sys
 from pathlib import Path
 from typing import Mapping
 
 import numpy as np
 
-from workflow_scripts.common.atomic import write_json_atomic
+from workflow_scripts.common.atomic import write_atomic, write_json_atomic
 
 Mesh = tuple[np.ndarray, np.ndarray]
 
@@ -605,11 +604,9 @@ def write_stl(path: str | Path, mesh: Mesh) -> Path:
     import meshio
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.stem + ".tmp.stl")
-    meshio.write_points_cells(str(tmp), mesh[0], [("triangle", mesh[1])], file_format="stl", binary=True)
-    os.replace(tmp, path)
-    return path
+    return write_atomic(path, lambda tmp: meshio.write_points_cells(str(tmp), mesh[0], [("triangle", mesh[1])],
+                                                                   file_format="stl", binary=True),
+                        path.with_name(path.stem + ".tmp.stl"))
 
 
 def gaps(cfg: Mapping) -> dict[str, float]:
