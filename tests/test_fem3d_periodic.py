@@ -2,8 +2,10 @@
 
 The README's tapered chamber on the coarse 3-D mesh of scene uniform-feed-3d (5 x 7 inlet nodes,
 P2), fed by the analytic rotating lobe (feed.analytic.amplitude 0.5) whose total flow pulsates by
-+-10 % at the screw period T_S = 1.25 s, in fem.time.mode periodic with 5 steps of 0.25 s per period
-(the analytic lobe's period mean is sampled exactly at 5 phases). What the path must deliver:
++-10 % at the screw period T_S = 1.25 s, in fem.time.mode periodic with 2 steps of 0.625 s per period.
+Two phases sample the period mean of the lobe and of the pulsation exactly (cos at 0 and pi); the
+test is of the path and its conservation, not of the time accuracy (bench/bench_fem3d_timestep.py
+measures that). What the path must deliver:
 
 * the spin-up under the period-mean feed converges, the mean-feed settling is skipped (a feed with
   more than one phase), and the transient periods end by the periodic criterion
@@ -13,9 +15,9 @@ P2), fed by the analytic rotating lobe (feed.analytic.amplitude 0.5) whose total
 * the gap density moves within the period by more than the Picard tolerance (1e-4): the periodic
   inlet reaches the gap.
 
-Measured on the 2-core VM (under load): periodic after 8-9 periods, ~5-10 min with 0.125 s steps,
-less with these 0.25 s steps; the 0.125 s run gave the recorded period-mean gap density 0.5702
-against the balance's 0.5745.
+Measured on the 2-core VM: with these 0.625 s steps periodic after 4 periods, recorded period-mean
+gap density 0.5715 against the balance's 0.5745, 87 s; with 0.25 s steps after 8 periods (0.5704,
+215 s in the suite), with 0.125 s after 9 (0.5702).
 """
 import shutil
 
@@ -34,7 +36,7 @@ pytestmark = [pytest.mark.tool,
 MEAN = 1.27e-3    # m/s: rho_gap 0.574 by the 3-D mass balance in the tapered chamber (test_fem3d_uniform.py)
 LOBE = 0.5        # -, feed.analytic.amplitude
 PULSE = 0.1       # -, flow pulsation 1 + PULSE cos(2 pi t / T_S)
-STEP = 0.25       # s, 5 steps per screw period
+STEP = 0.625      # s, 2 steps per screw period
 MAX_PERIODS = 16
 
 

@@ -16,15 +16,12 @@ Fast form (CI): the cases marked ``FAST``. Full form, one command::
 
     ROLLSIM_STRESS=full .venv/bin/python -m pytest tests/stress -v
 """
-import json
-import math
 import os
 import re
 import shutil
 
-import numpy as np
-import pandas as pd
 import pytest
+from output_scan import non_finite
 
 from workflow_scripts.common.config import load_config
 from workflow_scripts.common.validation import ConfigError, validate_config
@@ -76,28 +73,6 @@ def stress_config(overlay):
     return validate_config(load_config(base, overlay))
 
 
-def non_finite_in_outputs(out_dir):
-    """Every table and number the stage wrote: [(file, column or key)] holding NaN or inf."""
-    bad = []
-    for path in sorted(out_dir.rglob("*")):
-        if path.suffix in (".csv", ".parquet"):
-            df = pd.read_csv(path) if path.suffix == ".csv" else pd.read_parquet(path)
-            num = df.select_dtypes("number")
-            bad += [(path.name, c) for c in num.columns if not np.isfinite(num[c].to_numpy(float)).all()]
-        elif path.suffix == ".json":
-            def walk(obj, key):
-                if isinstance(obj, dict):
-                    for k, v in obj.items():
-                        walk(v, f"{key}.{k}")
-                elif isinstance(obj, list):
-                    for i, v in enumerate(obj):
-                        walk(v, f"{key}[{i}]")
-                elif isinstance(obj, float) and not math.isfinite(obj):
-                    bad.append((path.name, key))
-            walk(json.loads(path.read_text()), "")
-    return bad
-
-
 @pytest.mark.parametrize("case, overlay, feed", SELECTED)
 def test_fem_case_converges_or_stops_with_a_named_cause(case, overlay, feed, tmp_path):
     try:
@@ -117,4 +92,4 @@ def test_fem_case_converges_or_stops_with_a_named_cause(case, overlay, feed, tmp
           f" (balance {summary['gap_density_mass_balance']:.4f}), mass in/out {summary['mass_relative_difference']:.2e}")
     assert summary["spinup_converged"] and summary["nonconverged_steps"] == 0, case
     assert summary["mass_relative_difference"] <= 0.01, case
-    assert non_finite_in_outputs(tmp_path / "fem") == [], case
+    assert non_finite(tmp_path / "fem") == [], case
