@@ -62,11 +62,12 @@ run: scene-file setup
 	$(VENV)/bin/snakemake --configfile config/scenes/$(SCENE).yaml --cores $(CORES) --printshellcmds
 
 # The test files run in TEST_WORKERS parallel processes (pytest-xdist), a file per worker at a time
-# (--dist loadfile: a module's shared fixture, e.g. a DEM run, is made once). pytest exits 5 when it
-# collects no tests: report that as a failure, never as a pass.
+# (--dist loadfile: a module's shared fixture, e.g. a DEM run, is made once), in collection order
+# (--no-loadscope-reorder; tests/conftest.py collects the longest files first). pytest exits 5 when
+# it collects no tests: report that as a failure, never as a pass.
 TEST_WORKERS ?= $(CORES)
 test: setup lint
-	@$(VENV)/bin/python -m pytest -ra -n $(TEST_WORKERS) --dist loadfile; rc=$$?; \
+	@$(VENV)/bin/python -m pytest -ra -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder; rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi; exit $$rc
 
 validate: scene-file venv

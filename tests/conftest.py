@@ -1,8 +1,9 @@
 """Suite-wide pytest hooks.
 
-``make test`` runs the files on several workers (pytest-xdist, ``--dist loadfile``), which hand out
-whole files in collection order; a long file collected last keeps one worker busy while the others
-idle. The files with the longest real-tool runs are therefore collected first (measured with
+``make test`` runs the files on several workers (pytest-xdist, ``--dist loadfile
+--no-loadscope-reorder``), which hand out whole files in collection order; a long file handed out
+last keeps one worker busy while the others idle (by default xdist orders files by their number of
+tests, which put the ci chain, 4 tests and ~4.5 min, last). The files with the longest real-tool runs are therefore collected first (measured with
 ``--durations``), the rest in their usual order.
 """
 SLOW_FIRST = (

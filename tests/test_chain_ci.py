@@ -79,3 +79,16 @@ def test_more_feed_gives_a_denser_ribbon_and_one_summary_table(sweep):
 def test_rerunning_the_sweep_has_nothing_to_do(sweep):
     work, _ = sweep
     assert planned_jobs(dry_run(work, [], scene=SCENES).stdout) == {}
+
+
+def test_no_nan_or_inf_passes_any_stage_boundary(sweep):
+    # every table, JSON, NPZ and VTU file the whole chain wrote (DEM, bridge, feed, FEM, ribbon,
+    # sweep; both cases), except the documented undefined values (tests/output_scan.py): CG nodes
+    # without particles, flagged by their mask, and the mean speed of an empty DEM slab
+    from output_scan import non_finite
+
+    _, res = sweep
+    scanned = [p for p in res.rglob("*") if p.suffix in (".csv", ".parquet", ".json", ".npz", ".vtu")]
+    assert len(scanned) > 50
+    assert {p.parent.name for p in scanned} >= {"dem", "bridge", "inlet", "fem", "ribbon"}
+    assert non_finite(res) == []
