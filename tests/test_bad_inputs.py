@@ -446,6 +446,19 @@ def test_full_disk_fails_the_job_in_one_line_and_leaves_no_partial_output(tmp_pa
     assert "Traceback" not in proc.stderr.split("Error in rule")[0]
 
 
+def test_a_stage_run_standalone_refuses_a_bad_inlet_file_in_one_line(tmp_path):
+    # the PyPSA-Eur-style command line of a stage: the same one-line refusal as under Snakemake
+    bad = tmp_path / "inlet_velocity.txt"
+    bad.write_text("3 35\n0.0 0.0\n")
+    cmd = [sys.executable, "-m", "workflow_scripts.fem.solve", "--scene", "uniform-feed", "--inlet", str(bad),
+           "--out", str(tmp_path / "fem")]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO, timeout=120)
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert proc.returncode == 1 and len(lines) == 1, proc.stderr
+    assert str(bad) in lines[0] and "Traceback" not in proc.stderr
+    assert not (tmp_path / "fem").exists()
+
+
 @pytest.mark.tool
 def test_unwritable_results_folder_without_root_permission(tmp_path):
     if os.geteuid() == 0:

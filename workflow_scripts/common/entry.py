@@ -9,7 +9,7 @@ Under Snakemake the ``snakemake`` object is in the script's globals: ``from_snak
 with stdout and stderr sent to the rule's log file; a failure prints one line on stderr (rule,
 error, the log to read) and appends the traceback to the log. Standalone, ``main()`` parses the command line
 and its return value is the exit code (the PyPSA-Eur pattern of scripts that debug outside the
-workflow). Scripts run through ``script:`` are executed as plain files, not package modules: they
+workflow); a failure there is one line too, or the traceback with ROLLSIM_TRACEBACK=1. Scripts run through ``script:`` are executed as plain files, not package modules: they
 use absolute imports and cannot start with ``from __future__ import``.
 """
 import sys
@@ -51,7 +51,7 @@ def run_stage(namespace: dict, from_snakemake: Callable, main: Callable | None =
     if smk is None:
         if main is None:
             sys.exit(f"{namespace.get('__file__', 'this script')}: runs only as a Snakemake rule script")
-        sys.exit(main())
+        sys.exit(standalone(main, namespace.get("__file__", "stage")))
     try:
         if redirect_log:
             with logged(smk):
@@ -60,6 +60,22 @@ def run_stage(namespace: dict, from_snakemake: Callable, main: Callable | None =
             from_snakemake(smk)
     except Exception as exc:
         sys.exit(job_failure(smk, exc))
+
+
+def standalone(main: Callable, script: str) -> int:
+    """``main()`` of a stage run from the command line: a failure prints one line (script, error)
+    on stderr and exits 1; ROLLSIM_TRACEBACK=1 shows the traceback instead (debugging)."""
+    import os
+
+    try:
+        return main()
+    except Exception as exc:
+        if os.environ.get("ROLLSIM_TRACEBACK") == "1":
+            raise
+        message = " ".join(str(exc).split()) or type(exc).__name__
+        sys.stderr.write(f"rollsim: {script} failed: {type(exc).__name__}: {message} "
+                         "(ROLLSIM_TRACEBACK=1 shows the traceback)\n")
+        return 1
 
 
 def job_failure(smk, exc: BaseException) -> int:
