@@ -47,13 +47,15 @@ def default_targets():
 
     compaction.model = johanson answers analytically: provenance and the rolling-theory outputs
     only (no geometry, no FreeFEM). Otherwise: geometry, the DEM chain when the feed is a DEM,
-    the material plots, the FEM and what follows it; a steady uniform feed adds the cross-check
-    of the FEM against Johanson's theory.
+    the FEM and what follows it; a steady uniform feed adds the cross-check of the FEM against
+    Johanson's theory. The materials stage (material plots, the FreeFEM-against-Python closed-die
+    verification) is no result of a scene: it runs when asked, `snakemake ... materials`, and in
+    the test suite.
     """
     targets = [f"{RESULTS}/provenance/versions.json"]
     if MODEL == "johanson":
         return targets + stage_targets("johanson")
-    targets += stage_targets("geometry") + stage_targets("materials")  # (the DEM set comes with the DEM)
+    targets += stage_targets("geometry")  # (the DEM set comes with the DEM)
     if FEED == "dem":
         targets += stage_targets("dem") + stage_targets("bridge")
     targets.append(f"{RESULTS}/inlet/inlet_velocity.txt")

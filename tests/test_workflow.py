@@ -26,11 +26,13 @@ BRIDGE = {"bridge_steady_state", "bridge_coarse_grain", "bridge_profile", "bridg
 FEM_CHAIN = {"geometry_fem", "feed_inlet", "fem_mass_balance", "fem_solve", "fem_plots", "ribbon_assemble"}
 # scene -> (rules the default target must plan, rules it must not plan); docs/method.md §8: the
 # feed source decides whether the DEM chain runs, compaction.model whether the FEM runs
+# the materials stage verifies the material; no scene's results read it, so none plans it by default
+MATERIALS = {"materials_die_freefem", "materials_report"}
 PLANS = {
-    "ci": ({"provenance_record", "geometry_dem", "dem_run"} | BRIDGE | FEM_CHAIN, {"johanson_crosscheck"}),
-    "demo": ({"provenance_record", "geometry_dem", "dem_run"} | BRIDGE | FEM_CHAIN, {"johanson_crosscheck"}),
+    "ci": ({"provenance_record", "geometry_dem", "dem_run"} | BRIDGE | FEM_CHAIN, {"johanson_crosscheck"} | MATERIALS),
+    "demo": ({"provenance_record", "geometry_dem", "dem_run"} | BRIDGE | FEM_CHAIN, {"johanson_crosscheck"} | MATERIALS),
     "uniform-feed": ({"provenance_record", "johanson_model", "johanson_crosscheck"} | FEM_CHAIN,
-                     {"dem_run", "geometry_dem"} | BRIDGE),
+                     {"dem_run", "geometry_dem"} | BRIDGE | MATERIALS),
     "analytical": ({"provenance_record", "johanson_model", "johanson_plots"},
                    {"dem_run", "geometry_dem", "geometry_fem", "feed_inlet", "fem_mass_balance", "fem_solve",
                     "fem_plots", "ribbon_assemble", "materials_die_freefem"} | BRIDGE),
@@ -51,6 +53,13 @@ def test_dry_run_plans_the_scene(tmp_path, scene):
     # one scene is one run: every rule once (the default target 'all' included)
     assert all(n == 1 for n in jobs.values()), jobs
     assert not (tmp_path / "results").exists()                     # a dry run writes nothing
+
+
+def test_the_materials_stage_runs_when_asked(tmp_path):
+    proc = dry_run(tmp_path, ["materials"], scene="demo")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    jobs = planned_jobs(proc.stdout + proc.stderr)
+    assert MATERIALS <= set(jobs) and not {"dem_run", "fem_solve"} & set(jobs), jobs
 
 
 def test_uniform_feed_rule_writes_the_inlet_contract(tmp_path):
