@@ -38,7 +38,8 @@ from workflow_scripts.fem.balance import (  # noqa: E402
 )
 
 FIXTURE = ROOT / "tests" / "fixtures" / "dem_ci"
-WALLS = {"eq10/none": {"grid": "eq10", "wall_correction": "none"},
+# (Eq. 10's square on the ci chamber must keep D from the walls: side 4.5 cm, as tests/test_cg_fixture.py)
+WALLS = {"eq10/none": {"grid": "eq10", "side": 0.045, "wall_correction": "none"},
          "section/none": {"grid": "section", "wall_correction": "none"},
          "section/mirror": {"grid": "section", "wall_correction": "mirror"}}
 
@@ -136,4 +137,7 @@ def main():
 
 
 if __name__ == "__main__":
+    import argparse
+
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()
     main()

@@ -25,10 +25,11 @@ import pandas as pd
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from workflow_scripts import dem_run as DR  # noqa: E402
-from workflow_scripts import geometry as G  # noqa: E402
 from workflow_scripts.common.config import deep_merge, load_config  # noqa: E402
 from workflow_scripts.common.validation import validate_config  # noqa: E402
+from workflow_scripts.dem import records as DREC  # noqa: E402
+from workflow_scripts.dem import run as DR  # noqa: E402
+from workflow_scripts.geometry import machine as G  # noqa: E402
 
 OUT = REPO / "results" / "bench"
 
@@ -93,8 +94,8 @@ def _short_ci(end_time: float, extra=None):
 
 
 def _atom_steps(work: Path, p: dict) -> float:
-    rows = DR.merged_records(work)
-    return float((rows[:, DR.RECORD_COLUMNS.index("atoms")] * p["output_every"]).sum())
+    rows = DREC.merged_records(work)
+    return float((rows[:, DREC.RECORD_COLUMNS.index("atoms")] * p["output_every"]).sum())
 
 
 def parallel(end_time: float = 0.6) -> dict:

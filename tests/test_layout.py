@@ -2,8 +2,11 @@
 graph without cycles in which no module imports a rule script (docs/development.md)."""
 import ast
 import re
+import subprocess
+import sys
 from pathlib import Path
 
+import pytest
 from rule_harness import REPO
 
 PACKAGE = REPO / "workflow_scripts"
@@ -87,3 +90,14 @@ def test_no_module_imports_a_rule_script():
     graph = import_graph()
     offenders = {m: sorted(deps & scripts) for m, deps in graph.items() if deps & scripts}
     assert not offenders, offenders
+
+
+@pytest.mark.parametrize("script", sorted(p.name for p in (REPO / "bench").glob("*.py")
+                                          if p.name != "convergence.py"))
+def test_every_bench_script_starts(script):
+    # a bench is run by hand, rarely: its imports and command line must still work after a change
+    # elsewhere (two benches used pre-layout module names for a while); --help runs none of it
+    proc = subprocess.run([sys.executable, str(REPO / "bench" / script), "--help"], capture_output=True,
+                          text=True, timeout=120, cwd=REPO)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "usage:" in proc.stdout
