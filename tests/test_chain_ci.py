@@ -90,5 +90,7 @@ def test_no_nan_or_inf_passes_any_stage_boundary(sweep):
     _, res = sweep
     scanned = [p for p in res.rglob("*") if p.suffix in (".csv", ".parquet", ".json", ".npz", ".vtu")]
     assert len(scanned) > 50
-    assert {p.parent.name for p in scanned} >= {"dem", "bridge", "inlet", "fem", "ribbon"}
+    # stage folders, in a sweep also shared ones named <stage>-<config hash>
+    stages = {part.split("-")[0] for p in scanned for part in p.relative_to(res).parts[:-1]}
+    assert stages >= {"dem", "bridge", "inlet", "fem", "ribbon"}, stages
     assert non_finite(res) == []

@@ -13,8 +13,8 @@ test is tests/test_dem.py::test_resume_after_kill.
   same bytes.
 * A second invocation while one runs: refused by the lock, the first one finishes unharmed.
 * The bridge's coarse graining (ci scene, the committed DEM fixture standing in for LIGGGHTS) killed
-  with SIGKILL mid-run: no output of it is left, and the rerun hands the FEM the inlet file of an
-  uninterrupted run, byte for byte.
+  with SIGKILL mid-run: no output of it is left, and the rerun writes the coarse-grained fields of an
+  uninterrupted run exactly.
 """
 import os
 import shutil
@@ -23,6 +23,7 @@ import subprocess
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from rule_harness import run_snakemake, snakemake_cmd
 
@@ -36,8 +37,8 @@ TARGET = [f"results/{SCENE}/fem/summary.json"]
 
 
 FIXTURE = Path(__file__).resolve().parent / "fixtures" / "dem_ci"
-BRIDGE_TARGET = ["results/ci/bridge/inlet_velocity_dem.txt"]
-BRIDGE_RULES = ["bridge_steady_state", "bridge_coarse_grain", "bridge_phase_average", "bridge_regrid"]
+BRIDGE_TARGET = ["results/ci/bridge/cg_snapshots.npz"]
+BRIDGE_RULES = ["bridge_steady_state", "bridge_coarse_grain"]
 # a fine CG grid, so the coarse graining runs long enough (several seconds) to be killed in the middle
 FINE_CG = {"coarse_graining": {"nx": 200, "ny": 130}}
 
@@ -171,7 +172,10 @@ def test_bridge_killed_hard_leaves_no_output_and_the_rerun_is_identical(tmp_path
     out, _ = proc.communicate(timeout=120)
     assert proc.returncode != 0 and "Error in rule bridge_coarse_grain" in out, out[-3000:]
     bridge = hit / "results" / "ci" / "bridge"
-    assert not (bridge / "cg_snapshots.npz").exists() and not (bridge / "inlet_velocity_dem.txt").exists()
+    assert not (bridge / "cg_snapshots.npz").exists()
     run_snakemake(hit, BRIDGE_TARGET, scene="ci", overrides=FINE_CG, extra=["--allowed-rules", *BRIDGE_RULES])
-    for name in ("inlet_velocity_dem.txt", "steady_state.json"):
-        assert (bridge / name).read_bytes() == (ref / "results" / "ci" / "bridge" / name).read_bytes(), name
+    assert (bridge / "steady_state.json").read_bytes() == (ref / "results/ci/bridge/steady_state.json").read_bytes()
+    with np.load(bridge / "cg_snapshots.npz") as got, np.load(ref / "results/ci/bridge/cg_snapshots.npz") as want:
+        assert sorted(got.files) == sorted(want.files)
+        for key in want.files:   # the same numbers bit for bit (NaN at the same masked nodes)
+            np.testing.assert_array_equal(got[key], want[key], err_msg=key)
