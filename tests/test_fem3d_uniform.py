@@ -23,6 +23,7 @@ Real FreeFEM runs on the scene uniform-feed-3d's coarse mesh (5 x 7 inlet nodes,
   25, symmetry only 5e-6), a jammed plug rather than a flow, so the friction is part of the case.
 Plus cheap checks of the stage's refusals and post-processing.
 """
+import os
 import shutil
 
 import meshio
@@ -85,10 +86,11 @@ def short_run(tmp_path_factory):
 
 STRAIGHT = {"geometry": {"rolls": {"width": SIDE}}, "feed": {"uniform_velocity": 2e-3}}   # rho_gap 0.573
 # the acceptance chambers: overrides, feed [m/s], roll width [m], spin-up step bound (measured 26
-# straight, 74 tapered; about 2x margin): the README's tapered machine and the straight one
-# (cheek-plate friction denser at the edges), both in every run of the suite
+# straight, 74 tapered; about 2x margin). make test runs the README's tapered machine; the straight
+# one (cheek-plate friction denser at the edges) passes the same tests in the suite's long form,
+# ROLLSIM_STRESS=full (with tests/stress/), which keeps make test within its 15-minute budget.
 CHAMBERS = {"straight": (STRAIGHT, 2e-3, SIDE, 100), "tapered": ({}, FEED, WIDTH, 150)}
-CHAMBER_CASES = sorted(CHAMBERS)
+CHAMBER_CASES = sorted(CHAMBERS) if os.environ.get("ROLLSIM_STRESS") == "full" else ["tapered"]
 
 
 @pytest.fixture(scope="module", params=CHAMBER_CASES)
