@@ -82,6 +82,21 @@ def run_rule(targets: Iterable[str], tmp_path: Path, scene: str | None = "ci",
     return run_snakemake(tmp_path, targets, scene=scene, overrides=overrides, cores=cores, extra=extra)
 
 
+DEM_FIXTURE = REPO / "tests" / "fixtures" / "dem_ci"
+
+
+def place_dem_fixture(tmp_path: Path, scene: str = "ci") -> Path:
+    """The scene's DEM machine (rule geometry_dem), then the committed real ci DEM output copied
+    where dem_run would have written it, newer than the machine, so Snakemake takes it as up to
+    date and the bridge rules run on it. Returns the DEM output folder."""
+    run_rule(["geometry_dem"], tmp_path, scene=scene, allowed_rules=["geometry_dem"])
+    dem = Path(tmp_path) / "results" / scene / "dem"
+    shutil.copytree(DEM_FIXTURE, dem)
+    for path in [dem, *dem.rglob("*")]:
+        os.utime(path)
+    return dem
+
+
 def dry_run(tmp_path: Path, targets: Iterable[str] = (), scene: str | None = "ci",
             overrides: Mapping | None = None, timeout: float = 900) -> subprocess.CompletedProcess:
     """``snakemake -n``: the job plan as Snakemake prints it (for DAG and rerun tests)."""

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from rule_harness import run_snakemake, snakemake_cmd
+from rule_harness import place_dem_fixture, run_snakemake, snakemake_cmd
 
 pytestmark = [pytest.mark.tool,
               pytest.mark.skipif(shutil.which("FreeFem++") is None, reason="FreeFem++ not installed")]
@@ -36,7 +36,6 @@ FEM_TABLES = ("gap.csv", "roll_profile.csv", "mass_flux.csv", "solver_history.cs
 TARGET = [f"results/{SCENE}/fem/summary.json"]
 
 
-FIXTURE = Path(__file__).resolve().parent / "fixtures" / "dem_ci"
 BRIDGE_TARGET = ["results/ci/bridge/cg_snapshots.npz"]
 BRIDGE_RULES = ["bridge_steady_state", "bridge_coarse_grain"]
 # a fine CG grid, so the coarse graining runs long enough (several seconds) to be killed in the middle
@@ -143,19 +142,10 @@ def test_a_second_invocation_on_the_same_folder_is_refused(reference, tmp_path):
     assert table_bytes(tmp_path) == reference
 
 
-def ci_bridge_folder(root: Path) -> None:
-    """The ci DEM machine and the committed DEM fixture in place of the LIGGGHTS run."""
-    run_snakemake(root, ["geometry_dem"], scene="ci", extra=["--allowed-rules", "geometry_dem"])
-    dem = root / "results" / "ci" / "dem"
-    shutil.copytree(FIXTURE, dem)
-    for path in [dem, *dem.rglob("*")]:     # newer than the machine it was made with
-        os.utime(path)
-
-
 def test_bridge_killed_hard_leaves_no_output_and_the_rerun_is_identical(tmp_path):
     ref, hit = tmp_path / "uninterrupted", tmp_path / "killed"
     for root in (ref, hit):
-        ci_bridge_folder(root)
+        place_dem_fixture(root, "ci")   # the committed DEM output in place of the LIGGGHTS run
     run_snakemake(ref, BRIDGE_TARGET, scene="ci", overrides=FINE_CG, extra=["--allowed-rules", *BRIDGE_RULES])
     cmd = snakemake_cmd(hit, "ci", FINE_CG, ["--cores", "1", *BRIDGE_TARGET, "--allowed-rules", *BRIDGE_RULES])
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,

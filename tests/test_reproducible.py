@@ -1,11 +1,9 @@
 """Reproducible reruns, checked through Snakemake itself."""
 import hashlib
-import os
 import shutil
-from pathlib import Path
 
 import pytest
-from rule_harness import dry_run, planned_jobs, run_rule, run_snakemake
+from rule_harness import dry_run, place_dem_fixture, planned_jobs, run_rule, run_snakemake
 
 pytestmark = pytest.mark.tool
 
@@ -40,7 +38,6 @@ def test_changed_downstream_parameter_reruns_only_downstream(tmp_path):
     assert jobs == {"johanson_model", "johanson_plots", "provenance_record", "all"}, jobs
 
 
-FIXTURE = Path(__file__).resolve().parent / "fixtures" / "dem_ci"
 DEM_CHAIN = {"geometry_dem", "dem_run", "bridge_steady_state", "bridge_coarse_grain", "bridge_phase_average",
              "bridge_profile", "bridge_regrid"}
 
@@ -48,11 +45,7 @@ DEM_CHAIN = {"geometry_dem", "dem_run", "bridge_steady_state", "bridge_coarse_gr
 def test_changed_fem_gap_or_friction_reruns_the_fem_and_never_the_dem(tmp_path):
     # the ci DEM chain up to the FEM inlet, with the committed real DEM output standing in for the
     # LIGGGHTS run (copied after the DEM machine was built, so it is up to date for Snakemake)
-    run_rule(["geometry_dem"], tmp_path, scene="ci", allowed_rules=["geometry_dem"])
-    dem = tmp_path / "results" / "ci" / "dem"
-    shutil.copytree(FIXTURE, dem)
-    for path in [dem, *dem.rglob("*")]:     # newer than the machine it was made with
-        os.utime(path)
+    place_dem_fixture(tmp_path, "ci")
     target = ["results/ci/fem/mass_balance.json", "results/ci/bridge/fig9_mean_velocity_z.png"]
     run_rule(target, tmp_path, scene="ci", allowed_rules=sorted(DEM_CHAIN - {"dem_run", "geometry_dem"})
              + ["feed_inlet", "fem_mass_balance", "geometry_fem"])

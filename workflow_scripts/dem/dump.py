@@ -27,6 +27,8 @@ from typing import Iterable, Iterator, Sequence
 
 import numpy as np
 
+from workflow_scripts.common.atomic import write_atomic
+
 #: Columns the DEM stage writes (DEM output contract), in order.
 CONTRACT_COLUMNS = ("id", "type", "x", "y", "z", "vx", "vy", "vz", "radius", "mass")
 
@@ -270,8 +272,6 @@ def format_snapshot(step: int, box: np.ndarray, columns: dict[str, np.ndarray]) 
 
 def write_dump(path: str | Path, snapshots: Sequence[tuple[int, np.ndarray, dict]]) -> Path:
     """Write (step, box, columns) snapshots to one file, atomically."""
-    from workflow_scripts.common.atomic import write_atomic
-
     def write(tmp):
         with open(tmp, "w") as fh:
             for step, box, cols in snapshots:

@@ -414,13 +414,13 @@ def material_range_record(info: Mapping, ribbon_density: np.ndarray, params: Map
     The flow rule extends the strengths as power laws beyond the range (freefem/common/barotropic_cap.idp);
     the feed zone may dilate below the inlet density (= the range's lower end for MCC) and uses that
     extension. ``ribbon_density``: every recorded gap density (2-D: section means; 3-D: across the width).
-    Summary keys: the range, the final domain extremes, the ribbon extremes, and the count of cell
-    evaluations beyond the range."""
+    Summary keys: the range, the final domain extremes (FreeFEM's info.txt) and the ribbon extremes;
+    the count of cell evaluations beyond the range is in :func:`solver_record`."""
     lo, hi = float(params["dpcRhoMin"]), float(params["dpcRhoMax"])
     rib = np.asarray(ribbon_density, float)
     return {"material_density_range": [lo, hi],
-            "domain_density_min": float(info.get("density_min", float("nan"))),
-            "domain_density_max": float(info.get("density_max", float("nan"))),
+            "domain_density_min": float(info["density_min"]),
+            "domain_density_max": float(info["density_max"]),
             "ribbon_density_min": float(rib.min()), "ribbon_density_max": float(rib.max())}
 
 
@@ -464,6 +464,17 @@ def freefem_failure(exc: Exception, run_dir: Path, label: str = "FEM") -> "FemEr
     hint = next((h for key, h in FREEFEM_FAILURE_HINTS if key in error),
                 "FreeFEM's output is in the rule's log (logs/fem_solve.log)")
     return FemError(f"{label} stopped: {error} (raw tables: {run_dir}); {hint}")
+
+
+def run_fem_script(script: Path, run_dir: Path, log, echo: bool, cfg: Mapping, label: str = "FEM") -> float:
+    """Run a FEM case in ``run_dir``; its wall time [s]. A FreeFEM failure becomes a one-line
+    FemError (:func:`freefem_failure`)."""
+    t0 = time.perf_counter()
+    try:
+        run_freefem(script, run_dir, log=log, echo=echo, cfg=cfg)
+    except FreeFemError as exc:
+        raise freefem_failure(exc, run_dir, label) from None
+    return time.perf_counter() - t0
 
 
 def check_recorded_run(cfg: Mapping, summary: Mapping, params: Mapping, vz: np.ndarray, run_dir: Path,
@@ -557,12 +568,7 @@ def run_fem2d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
         shutil.rmtree(run_dir)
     (run_dir / "vtk").mkdir(parents=True)
     write_params_idp(run_dir / "params.idp", params, header=f"rollsim FEM, scene {cfg.get('scene', '?')}")
-    t0 = time.perf_counter()
-    try:
-        run_freefem(SCRIPT_2D, run_dir, log=log, echo=echo, cfg=cfg)
-    except FreeFemError as exc:
-        raise freefem_failure(exc, run_dir) from None
-    wall = time.perf_counter() - t0
+    wall = run_fem_script(SCRIPT_2D, run_dir, log, echo, cfg)
     summary = convert_outputs(run_dir, out_dir, params, balance, wall)
     vtk_out = out_dir / "vtk"
     if vtk_out.exists():

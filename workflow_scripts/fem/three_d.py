@@ -29,7 +29,6 @@ Standalone::
         --out results/uniform-feed-3d/fem
 """
 import shutil
-import time
 from pathlib import Path
 from typing import Mapping
 
@@ -37,7 +36,7 @@ import numpy as np
 import pandas as pd
 
 from workflow_scripts.common.atomic import write_text_atomic
-from workflow_scripts.common.freefem import FREEFEM_DIR, FreeFemError, run_freefem, write_params_idp
+from workflow_scripts.common.freefem import FREEFEM_DIR, write_params_idp
 from workflow_scripts.feed.inlet_field import (
     read_inlet_velocity,
     require_config_inlet_nodes,
@@ -50,12 +49,12 @@ from workflow_scripts.fem.plane_strain import (
     check_recorded_run,
     end_of_gross_slip,
     fem_parameters,
-    freefem_failure,
     material_parameters,
     material_range_record,
     neutral_angle,
     recorded_periods,
     roll_force_torque,
+    run_fem_script,
     solver_record,
     transient_parameters,
     write_stage_tables,
@@ -252,12 +251,7 @@ def run_fem3d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
     (run_dir / "vtk").mkdir(parents=True)
     write_params_idp(run_dir / "params.idp", params, header=f"rollsim 3-D FEM, scene {cfg.get('scene', '?')}")
     write_element_idp(run_dir / "velocity_element.idp", element)
-    t0 = time.perf_counter()
-    try:
-        run_freefem(SCRIPT_3D, run_dir, log=log, echo=echo, cfg=cfg)
-    except FreeFemError as exc:
-        raise freefem_failure(exc, run_dir, label="3-D FEM") from None
-    wall = time.perf_counter() - t0
+    wall = run_fem_script(SCRIPT_3D, run_dir, log, echo, cfg, label="3-D FEM")
     threshold = float(cfg["fem"]["output"]["slip_threshold"])
     summary = convert_outputs(run_dir, out_dir, params, balance, wall, element, threshold)
     vtk_out = out_dir / "vtk"
