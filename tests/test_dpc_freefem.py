@@ -193,3 +193,152 @@ def test_plugin_builds_once_and_names_what_is_missing(tmp_path, monkeypatch):
     monkeypatch.setenv("PATH", str(tmp_path / "empty"))
     with pytest.raises(FreeFemError, match="libfreefem\\+\\+-dev g\\+\\+"):
         ensure_plugins(tmp_path / "other")
+
+
+TANGENT_EDP = """
+include "params.idp"
+include "common/dpc.idp"
+mesh Th = square({n}, 1);
+fespace dpcSpace(Th, P0);
+include "common/dpc_return.idp"
+cout.precision(17);
+real[int] state = [{state}];   // per point: sxx syy szz sxy rho exx eyy exy substeps
+for (int k = 0; k < Th.nt; ++k) {{
+  int i = k % {n};
+  dpcSxx[][k] = state[9*i]; dpcSyy[][k] = state[9*i + 1]; dpcSzz[][k] = state[9*i + 2];
+  dpcSxy[][k] = state[9*i + 3]; dpcRho[][k] = state[9*i + 4]; dpcExx[][k] = state[9*i + 5];
+  dpcEyy[][k] = state[9*i + 6]; dpcExy[][k] = state[9*i + 7]; dpcUpdSubsteps[][k] = state[9*i + 8];
+}}
+dpcSyz = 0; dpcSzx = 0; dpcEzz = 0; dpcEyz = 0; dpcEzx = 0;
+int failed = dpcPlaneTangentFields();
+for (int i = 0; i < {n}; ++i)
+  cout << "TAN " << failed << " " << dpcUpdSubsteps[][i] << " " << dpcSxx[][i] << " " << dpcSyy[][i] << " "
+       << dpcSxy[][i] << " " << dpcRho[][i] << " " << dpcReg[][i] << " "
+       << dpcT00[][i] << " " << dpcT01[][i] << " " << dpcT02[][i] << " " << dpcT10[][i] << " " << dpcT11[][i] << " "
+       << dpcT12[][i] << " " << dpcT20[][i] << " " << dpcT21[][i] << " " << dpcT22[][i] << endl;
+"""
+
+# (stress xx, yy, zz, xy [Pa], plastic density, increment xx, yy, xy, fewest substeps): elastic
+# unloading, compaction on the cap, shear into the shear/transition side, and a forced 4 substeps
+TANGENT_STATES = [
+    (-2.0e6, -3.0e6, -2.2e6, 2.0e5, 0.5, 1e-4, 2e-4, -1e-4, 1),
+    (-0.5e6, -0.6e6, -0.5e6, 0.0, 0.4, -0.005, -0.03, 0.001, 1),
+    (-0.3e6, -0.4e6, -0.3e6, 0.0, 0.45, 0.0, -0.001, 0.02, 1),
+    (-0.5e6, -0.6e6, -0.5e6, 0.0, 0.4, -0.005, -0.03, 0.001, 4),
+]
+
+
+def _plane_update(mat, s, de_plane, nsub):
+    """Python reference: stress_update_single nsub times (nsub = 1: stress_update's first try)."""
+    stress = np.array([[s[0], s[3], 0.0], [s[3], s[1], 0.0], [0.0, 0.0, s[2]]])
+    de = np.array([[de_plane[0], de_plane[2], 0.0], [de_plane[2], de_plane[1], 0.0], [0.0, 0.0, 0.0]])
+    rho, region = s[4], 0
+    for _ in range(nsub):
+        stress, rho, region = dpc.stress_update_single(mat, stress, de / nsub, rho)
+    return np.array([stress[0, 0], stress[1, 1], stress[0, 1]]), rho, region
+
+
+def test_plugin_tangent_is_the_derivative_of_the_python_update(mat, tmp_path):
+    """dpcStressTangent (the Newton tangent of the roll FEM's elastoplastic update) against central
+    differences of the Python reference update on the same states: the update itself to 1e-6 of
+    its largest stress (both converge the return to 1e-9), the 3 x 3 plane-strain tangent
+    d sigma_[xx, yy, xy] / d eps_[xx, yy, xy] to 1e-3 of its largest entry (forward against central
+    differences of a smooth update: truncation ~1e-5); a state given a floor of 4 substeps is updated
+    in exactly 4, as the Newton iteration needs (substep changes make the update jump)."""
+    write_params_idp(tmp_path / "params.idp", dpc.material_freefem_params(mat))
+    flat = ", ".join(repr(float(v)) for st in TANGENT_STATES for v in st)
+    (tmp_path / "tangent.edp").write_text(TANGENT_EDP.format(n=len(TANGENT_STATES), state=flat))
+    out = run_freefem(tmp_path / "tangent.edp", tmp_path)
+    rows = [list(map(float, line.split()[1:])) for line in out.splitlines() if line.startswith("TAN")]
+    assert len(rows) == len(TANGENT_STATES)
+    regions = set()
+    for st, r in zip(TANGENT_STATES, rows):
+        nsub = int(st[8])
+        assert r[0] == 0 and r[1] == nsub
+        sig, rho, region = _plane_update(mat, st, st[5:8], nsub)
+        regions.add(int(region))
+        np.testing.assert_allclose(r[2:5], sig, rtol=0, atol=1e-6 * np.abs(sig).max())
+        assert r[5] == pytest.approx(rho, rel=1e-9) and int(r[6]) == region
+        tangent = np.array(r[7:16]).reshape(3, 3)
+        ref = np.empty((3, 3))
+        h = 1e-6 * max(np.abs(st[5:8]).max(), 1e-4)
+        for b in range(3):
+            up, dn = np.array(st[5:8], float), np.array(st[5:8], float)
+            up[b] += h
+            dn[b] -= h
+            ref[:, b] = (_plane_update(mat, st, up, nsub)[0] - _plane_update(mat, st, dn, nsub)[0]) / (2 * h)
+        np.testing.assert_allclose(tangent, ref, rtol=0, atol=1e-3 * np.abs(ref).max())
+    assert {0, 3} <= regions and regions & {1, 2}, regions   # elastic, cap and shear side all tested
+
+
+def _constant_pressure_shear_path(mat, rho0, p_target, n_steps, shear_step):
+    """Strain increments (exx = eyy = ezz = e_v/3, exy) of a shear at constant mean stress: first a
+    hydrostatic loading to p_target, then per step the shear increment shear_step with the
+    volumetric increment that holds p (a secant root of the Python reference update, to 1e-9 p)."""
+    from scipy.optimize import brentq
+
+    def update(stress, rho, ev, exy):
+        de = np.diag([ev / 3.0] * 3)
+        de[0, 1] = de[1, 0] = exy
+        return dpc.stress_update(mat, stress, de, rho)
+
+    stress, rho = np.zeros((3, 3)), rho0
+    increments = []
+    ev = brentq(lambda e: -np.trace(update(stress, rho, e, 0.0)[0]) / 3.0 - p_target, -0.05, 0.0, xtol=1e-14)
+    increments.append((ev, 0.0))
+    stress, rho, _ = update(stress, rho, ev, 0.0)
+    for _ in range(n_steps):
+        ev = brentq(lambda e: -np.trace(update(stress, rho, e, shear_step)[0]) / 3.0 - p_target,
+                    -0.02, 0.02, xtol=1e-14)
+        increments.append((ev, shear_step))
+        stress, rho, _ = update(stress, rho, ev, shear_step)
+    return increments
+
+
+CP_SHEAR_EDP = """
+include "params.idp"
+include "common/dpc.idp"
+mesh Th = square(1, 1);
+fespace dpcSpace(Th, P0);
+include "common/dpc_return.idp"
+cout.precision(17);
+dpcSxx = 0; dpcSyy = 0; dpcSzz = 0; dpcSxy = 0; dpcSyz = 0; dpcSzx = 0; dpcRho = {rho0};
+dpcEyz = 0; dpcEzx = 0;
+real[int] ev = [{ev}], exy = [{exy}];
+for (int n = 0; n < ev.n; ++n) {{
+  dpcExx = ev[n]/3; dpcEyy = ev[n]/3; dpcEzz = ev[n]/3; dpcExy = exy[n];
+  int failed = dpcStressUpdateFields();
+  cout << "CPS " << n << " " << failed << " " << dpcSxx[][0] << " " << dpcSyy[][0] << " " << dpcSzz[][0] << " "
+       << dpcSxy[][0] << " " << dpcRho[][0] << " " << dpcReg[][0] << endl;
+}}
+"""
+
+
+def test_freefem_return_follows_the_python_reference_at_constant_pressure(mat, tmp_path):
+    """The FreeFEM return along a shear at constant mean stress (p = 1.5 MPa after a hydrostatic
+    loading at rho 0.45; the volumetric increments that hold p come from the Python reference):
+    every stress component and the plastic density equal the reference's to 1e-4 of the largest
+    stress, p stays at 1.5 MPa to 1e-6 in FreeFEM too, and the path reaches the shear side (the
+    only way to hold p while shearing plastically), where the Abaqus potential dilates the powder."""
+    rho0, p_target = 0.45, 1.5e6
+    inc = _constant_pressure_shear_path(mat, rho0, p_target, n_steps=40, shear_step=0.002)
+    write_params_idp(tmp_path / "params.idp", dpc.material_freefem_params(mat))
+    (tmp_path / "cps.edp").write_text(CP_SHEAR_EDP.format(rho0=rho0, ev=", ".join(repr(e) for e, _ in inc),
+                                                          exy=", ".join(repr(g) for _, g in inc)))
+    out = run_freefem(tmp_path / "cps.edp", tmp_path)
+    rows = [list(map(float, line.split()[1:])) for line in out.splitlines() if line.startswith("CPS")]
+    assert len(rows) == len(inc)
+    stress, rho, regions = np.zeros((3, 3)), rho0, []
+    for (ev, exy), r in zip(inc, rows):
+        assert r[1] == 0
+        de = np.diag([ev / 3.0] * 3)
+        de[0, 1] = de[1, 0] = exy
+        stress, rho, region = dpc.stress_update(mat, stress, de, rho)
+        regions.append(int(region))
+        scale = np.abs(stress).max()
+        np.testing.assert_allclose(r[2:6], [stress[0, 0], stress[1, 1], stress[2, 2], stress[0, 1]],
+                                   rtol=0, atol=1e-4 * scale)
+        assert r[6] == pytest.approx(rho, rel=1e-4) and int(r[7]) == region
+        assert -(r[2] + r[3] + r[4]) / 3.0 == pytest.approx(p_target, rel=1e-6)
+    assert regions[-1] == 1, regions                 # the shear ends on the shear line
+    assert rows[-1][6] < rows[1][6]                   # which dilates (plastic density falls)

@@ -268,6 +268,70 @@ long dpcStressUpdate(KNM<double> *const &S, KN<double> *const &M) {
   return failed;
 }
 
+// one point's update with substeps 1, 2, 4, ... from nsubStart (dpc.py stress_update); the number
+// of substeps used, or -1
+int updatePoint(const Material &m, const double sig0[6], double rho0, const double de[6], int nsubStart,
+                double sig[6], double &rho, Result &ret, double &ptr, double &qtr) {
+  for (int nsub = std::max(nsubStart, 1); nsub <= m.maxSub; nsub *= 2) {
+    double sub[6];
+    for (int i = 0; i < 6; ++i) { sig[i] = sig0[i]; sub[i] = de[i] / nsub; }
+    rho = rho0;
+    bool ok = true;
+    for (int j = 0; j < nsub && ok; ++j) ok = updateOnce(m, sig, sub, rho, ret, ptr, qtr);
+    if (ok) return nsub;
+  }
+  return -1;
+}
+
+// The update of dpcStressUpdate plus its tangent d sigma_i / d de_j by forward differences of the
+// whole (substepped) update, for the Newton iteration of the roll FEM. T has one row per point and
+// either 9 columns (plane strain: i, j over [xx, yy, xy], T(k, 3 i + j)) or 36 (T(k, 6 i + j)).
+// Column 18 is also an input here: the fewest substeps to use (>= 1). Substepping changes the
+// backward-Euler path, so the update jumps where a point's substep count changes; a Newton
+// iteration that keeps each point's count from its first evaluation (non-decreasing) sees a
+// smooth update. The perturbation of component j is tangentStep * max(|de|_max, p_b(rho) / K(rho)): the strain of
+// the elastic range sets the floor, so that the perturbation stays far above the return's own
+// tolerance (returnTol p_b) for points whose increment is tiny. Returns the failed points.
+long dpcStressTangent(KNM<double> *const &S, KN<double> *const &M, KNM<double> *const &Tm) {
+  Material m = readMaterial(*M);
+  KNM<double> &s = *S, &T = *Tm;
+  if (s.M() < 19) ExecError("dpcStressTangent: the state matrix needs 19 columns");
+  if (T.N() != s.N() || (T.M() != 9 && T.M() != 36))
+    ExecError("dpcStressTangent: the tangent matrix needs one row per point and 9 or 36 columns");
+  const int planeComp[3] = {0, 1, 3}, fullComp[6] = {0, 1, 2, 3, 4, 5};
+  const int nc = T.M() == 9 ? 3 : 6;
+  const int *comp = nc == 3 ? planeComp : fullComp;
+  const double tangentStep = 1e-5;
+  long failed = 0;
+  for (long k = 0; k < s.N(); ++k) {
+    double sig0[6], de[6], sig[6], rho, ptr = 0, qtr = 0, rho0 = at(s, k, 6);
+    for (int i = 0; i < 6; ++i) { sig0[i] = at(s, k, i); de[i] = at(s, k, 7 + i); }
+    Result ret;
+    int nsub = updatePoint(m, sig0, rho0, de, std::max(1, int(at(s, k, 18))), sig, rho, ret, ptr, qtr);
+    if (nsub < 0) { at(s, k, 18) = -1; ++failed; continue; }
+    Params P = params(m, rho);
+    for (int i = 0; i < 6; ++i) at(s, k, i) = sig[i];
+    at(s, k, 6) = rho; at(s, k, 13) = ret.region; at(s, k, 14) = ptr; at(s, k, 15) = qtr;
+    at(s, k, 16) = P.K; at(s, k, 17) = P.G; at(s, k, 18) = nsub;
+    Params P0 = params(m, rho0);
+    double demax = 0;
+    for (int i = 0; i < 6; ++i) demax = std::max(demax, std::abs(de[i]));
+    double h = tangentStep * std::max(demax, P0.pb / P0.K);
+    for (int b = 0; b < nc; ++b) {
+      double dep[6], sigp[6], rhop, ptrp, qtrp;
+      Result retp;
+      for (int i = 0; i < 6; ++i) dep[i] = de[i];
+      dep[comp[b]] += h;
+      if (updatePoint(m, sig0, rho0, dep, nsub, sigp, rhop, retp, ptrp, qtrp) < 0) {
+        for (int a = 0; a < nc; ++a) at(T, k, long(nc * a + b)) = 0.0;
+        continue;
+      }
+      for (int a = 0; a < nc; ++a) at(T, k, long(nc * a + b)) = (sigp[comp[a]] - sig[comp[a]]) / h;
+    }
+  }
+  return failed;
+}
+
 long dpcReturnClampCount() { return clampCount; }
 
 }   // namespace
@@ -275,6 +339,7 @@ long dpcReturnClampCount() { return clampCount; }
 static void Load_Init() {
   Global.Add("dpcReturnPQ", "(", new OneOperator2_<long, KNM<double> *, KN<double> *>(dpcReturnPQ));
   Global.Add("dpcStressUpdate", "(", new OneOperator2_<long, KNM<double> *, KN<double> *>(dpcStressUpdate));
+  Global.Add("dpcStressTangent", "(", new OneOperator3_<long, KNM<double> *, KN<double> *, KNM<double> *>(dpcStressTangent));
   Global.Add("dpcReturnClampCount", "(", new OneOperator0<long>(dpcReturnClampCount));
 }
 
