@@ -369,3 +369,20 @@ def test_config_rules_for_the_materials_stage(tmp_path):
     path.write_text(yaml.safe_dump(bad))
     with pytest.raises(ConfigError, match="fem.material .* alpha"):
         validate_config(load_config({"fem": {"material": str(path)}}))
+
+
+def test_large_trial_returns_in_one_backward_euler_step(mat):
+    """A trial far outside the surface (ev_tr 0.25, eq_tr 0.22 at rho 0.3: the moduli and p_b change
+    by e-folds over the return) that the Newton iteration from the linearised guess does not solve:
+    the continuation finds the single backward-Euler state, the same root a solver started near it
+    finds (so the update does not fall back to substeps, which change the answer)."""
+    from scipy.optimize import root
+
+    ev_tr, eq_tr, rho_n = 0.251219, 0.216155, 0.3
+    p, q, rho, dv, ds, region = dpc.return_map_pq(mat, ev_tr, eq_tr, rho_n)
+    scale = float(mat.hydrostatic_yield(rho_n))
+    sol = root(lambda x: dpc._return_residual(mat, x, ev_tr, eq_tr, rho_n, scale), [0.15, 0.2], method="hybr")
+    assert sol.success
+    np.testing.assert_allclose([dv, ds], sol.x, rtol=1e-7)
+    assert abs(float(dpc.yield_function(mat, p, q, rho))) <= 1e-8 * scale and region == 3
+

@@ -202,7 +202,9 @@ mesh Th = square({n}, 1);
 fespace dpcSpace(Th, P0);
 include "common/dpc_return.idp"
 cout.precision(17);
-real[int] state = [{state}];   // per point: sxx syy szz sxy rho exx eyy exy substeps
+// per point: sxx syy szz sxy rho exx eyy exy substeps (state.txt, newline-terminated; FreeFEM literals end at 1024 values)
+real[int] state(9*{n});
+{{ ifstream stateFile("{state_file}"); for (int i = 0; i < state.n; ++i) {{ real v; stateFile >> v; state[i] = v; }} }}
 for (int k = 0; k < Th.nt; ++k) {{
   int i = k % {n};
   dpcSxx[][k] = state[9*i]; dpcSyy[][k] = state[9*i + 1]; dpcSzz[][k] = state[9*i + 2];
@@ -246,8 +248,8 @@ def test_plugin_tangent_is_the_derivative_of_the_python_update(mat, tmp_path):
     differences of a smooth update: truncation ~1e-5); a state given a floor of 4 substeps is updated
     in exactly 4, as the Newton iteration needs (substep changes make the update jump)."""
     write_params_idp(tmp_path / "params.idp", dpc.material_freefem_params(mat))
-    flat = ", ".join(repr(float(v)) for st in TANGENT_STATES for v in st)
-    (tmp_path / "tangent.edp").write_text(TANGENT_EDP.format(n=len(TANGENT_STATES), state=flat))
+    (tmp_path / "state.txt").write_text(" ".join(repr(float(v)) for st in TANGENT_STATES for v in st) + "\n")
+    (tmp_path / "tangent.edp").write_text(TANGENT_EDP.format(n=len(TANGENT_STATES), state_file=tmp_path / "state.txt"))
     out = run_freefem(tmp_path / "tangent.edp", tmp_path)
     rows = [list(map(float, line.split()[1:])) for line in out.splitlines() if line.startswith("TAN")]
     assert len(rows) == len(TANGENT_STATES)
@@ -342,3 +344,34 @@ def test_freefem_return_follows_the_python_reference_at_constant_pressure(mat, t
         assert -(r[2] + r[3] + r[4]) / 3.0 == pytest.approx(p_target, rel=1e-6)
     assert regions[-1] == 1, regions                 # the shear ends on the shear line
     assert rows[-1][6] < rows[1][6]                   # which dilates (plastic density falls)
+
+
+@pytest.mark.xfail(strict=True, reason="the return's Newton iteration fails where the continuation crosses "
+                   "the shear/cap corner (p = p_a, the transition arc of alpha = 0.01): 41 of the 400 points "
+                   "still fall back to 2-4 substeps and jump by ~1e5 Pa; a return solved per surface would fix it")
+def test_plugin_update_is_continuous_along_growing_increments(mat, tmp_path):
+    """The plugin's update as a function of the increment size, from a stressed state at the inlet
+    density (a roll-FEM cell: sigma_xx -12.6 MPa; compaction with shear, lambda from 0.02 to 1 at
+    400 points, one per cell): every point needs one backward-Euler step (the continuation of the
+    return, no substeps) and neighbouring points differ by at most 3 x the mean slope over the range
+    times the spacing. With substeps as the fallback the same path changed from 1 to 256 substeps
+    and back between neighbours, moving the stress by ~1e5 Pa (the Newton iteration of the roll FEM
+    then stalls at that noise)."""
+    n = 400
+    lams = np.linspace(0.02, 1.0, n)
+    base = (-1.25958e7, 1.70234e6, -1.73512e5, 1.21153e6, 0.3)
+    de = np.array([-0.313904, 0.0453806, 0.0311166])
+    (tmp_path / "state.txt").write_text(" ".join(repr(float(v)) for lam in lams for v in (*base, *(lam * de), 1)) + "\n")
+    write_params_idp(tmp_path / "params.idp", dpc.material_freefem_params(mat))
+    (tmp_path / "path.edp").write_text(TANGENT_EDP.format(n=n, state_file=tmp_path / "state.txt"))
+    out = run_freefem(tmp_path / "path.edp", tmp_path)
+    rows = np.array([list(map(float, line.split()[1:])) for line in out.splitlines() if line.startswith("TAN")])
+    assert rows.shape[0] == n and (rows[:, 0] == 0).all()
+    assert (rows[:, 1] == 1).all()                                  # one step everywhere
+    sig = rows[:, 2:5]
+    jumps = np.abs(np.diff(sig, axis=0)).max(axis=1)
+    mean_slope = np.abs(sig[-1] - sig[0]).max() / (lams[-1] - lams[0])
+    assert jumps.max() <= 3.0 * mean_slope * (lams[1] - lams[0]), (jumps.max(), mean_slope * (lams[1] - lams[0]))
+    # and the end point is the Python reference's single step
+    ref, rho, _ = _plane_update(mat, base, de, 1)
+    np.testing.assert_allclose(sig[-1], ref, rtol=0, atol=1e-6 * np.abs(ref).max())

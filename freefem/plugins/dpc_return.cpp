@@ -150,23 +150,22 @@ bool apexReturn(const Material &m, double evtr, double eqtr, double rhon, Result
   return false;
 }
 
-// backward-Euler return (dpc.py return_map_pq); iterations -1 if not converged
-Result returnPQ(const Material &m, double evtr, double eqtr, double rhon) {
-  Params P0 = params(m, rhon);
-  double ptr = P0.K * evtr, qtr = 3.0 * P0.G * eqtr;
-  double f0 = yieldF(m, P0, ptr, qtr);
-  if (f0 <= 0.0) return {ptr, qtr, rhon, 0.0, 0.0, 0, 0};
+// Newton iteration of the backward-Euler return from the guess (x0, x1) = (dv, ds) (dpc.py
+// _return_newton); true if converged. it: iterations; pinnedApex: stopped with q pinned at 0 on a
+// tensile trial (the apex return takes over)
+bool newtonReturn(const Material &m, const Params &P0, double evtr, double eqtr, double rhon,
+                  double &x0, double &x1, double r[2], int &it, bool &pinnedApex) {
   double K = P0.K, G = P0.G, scale = P0.pb;
   double dsmax = std::max(eqtr, 0.0), dvmax = evtr + P0.d / (P0.tb * K);
-  double nv, nq;
+  double ptr = K * evtr, qtr = 3.0 * G * eqtr, nv, nq;
   flow(P0, ptr, qtr, nv, nq);
-  double stiff = K * nv * nv + 3.0 * G * nq * nq, lam = f0 / stiff;
-  double x0 = std::min(lam * nv, 0.5 * dvmax), x1 = std::min(std::max(lam * nq, 0.0), dsmax);
-  double r[2], rp[2], rt[2];
+  double stiff = K * nv * nv + 3.0 * G * nq * nq;
+  double rp[2], rt[2];
   residual(m, x0, x1, evtr, eqtr, rhon, scale, r);
   double hmin = 1e-7 * scale / std::max(K, G);
-  int pinned = 0, it;
+  int pinned = 0;
   bool tensile = dvmax < 0.0;   // the trial pressure is below the apex -d / tan(beta)
+  pinnedApex = false;
   for (it = 0; it < m.maxIter; ++it) {
     if (std::abs(r[0]) <= m.tol && std::abs(r[1]) <= m.tol) break;
     pinned = (x1 >= dsmax * (1.0 - 1e-12)) ? pinned + 1 : 0;
@@ -194,10 +193,52 @@ Result returnPQ(const Material &m, double evtr, double eqtr, double rhon) {
     x0 = t0; x1 = t1; r[0] = rt[0]; r[1] = rt[1];
   }
   bool converged = std::abs(r[0]) <= m.tol && std::abs(r[1]) <= m.tol;
+  pinnedApex = !converged && tensile && x1 >= dsmax * (1.0 - 1e-12);
+  return converged;
+}
+
+// backward-Euler return (dpc.py return_map_pq); iterations -1 if not converged
+Result returnPQ(const Material &m, double evtr, double eqtr, double rhon) {
+  Params P0 = params(m, rhon);
+  double ptr = P0.K * evtr, qtr = 3.0 * P0.G * eqtr;
+  double f0 = yieldF(m, P0, ptr, qtr);
+  if (f0 <= 0.0) return {ptr, qtr, rhon, 0.0, 0.0, 0, 0};
+  double K = P0.K, G = P0.G;
+  double dsmax = std::max(eqtr, 0.0), dvmax = evtr + P0.d / (P0.tb * K);
+  double nv, nq;
+  flow(P0, ptr, qtr, nv, nq);
+  double stiff = K * nv * nv + 3.0 * G * nq * nq, lam = f0 / stiff;
+  double x0 = std::min(lam * nv, 0.5 * dvmax), x1 = std::min(std::max(lam * nq, 0.0), dsmax);
+  double r[2];
+  int it;
+  bool pinnedApex;
+  bool converged = newtonReturn(m, P0, evtr, eqtr, rhon, x0, x1, r, it, pinnedApex);
   Result out;
-  if (!converged && tensile && x1 >= dsmax * (1.0 - 1e-12) && apexReturn(m, evtr, eqtr, rhon, out)) {
+  if (pinnedApex && apexReturn(m, evtr, eqtr, rhon, out)) {
     out.iterations = it;
     return out;
+  }
+  if (!converged && !pinnedApex) {
+    // continuation (dpc.py return_map_pq): the same return for the trial scaled by lambda from the
+    // yield point (lambda_y, F = 0) to 1, each solve starting from the previous solution. The
+    // answer is the same backward-Euler state, only found from a better guess.
+    double lo = 0.0, hi = 1.0;
+    for (int b = 0; b < 60; ++b) {
+      double mid = 0.5 * (lo + hi);
+      (yieldF(m, P0, P0.K * mid * evtr, 3.0 * P0.G * mid * eqtr) > 0.0 ? hi : lo) = mid;
+    }
+    for (int levels = 4; levels <= 64 && !converged; levels *= 4) {
+      double y0 = 0.0, y1 = 0.0;
+      bool ok = true;
+      int total = 0;
+      for (int k = 1; k <= levels && ok; ++k) {
+        double l = lo + (1.0 - lo) * k / levels;
+        bool pa;
+        ok = newtonReturn(m, P0, l * evtr, l * eqtr, rhon, y0, y1, r, it, pa);
+        total += it;
+      }
+      if (ok) { converged = true; x0 = y0; x1 = y1; it = total; }
+    }
   }
   Point s = returnState(m, x0, x1, evtr, eqtr, rhon);
   out = {s.p, s.q, s.rho, x0, x1, region(m, s.P, s.p), converged ? it : -1};
@@ -223,7 +264,8 @@ bool updateOnce(const Material &m, double sig[6], const double de[6], double &rh
   for (int i = 0; i < 6; ++i) sig[i] = e[i] * scl;
   for (int i = 0; i < 3; ++i) sig[i] -= ret.p;
   rho = ret.rho;
-  return true;
+  for (int i = 0; i < 6; ++i) if (!std::isfinite(sig[i])) return false;   // (the apex path has no check of its own)
+  return std::isfinite(rho);
 }
 
 long dpcReturnPQ(KNM<double> *const &S, KN<double> *const &M) {
@@ -271,8 +313,8 @@ long dpcStressUpdate(KNM<double> *const &S, KN<double> *const &M) {
 // one point's update with substeps 1, 2, 4, ... from nsubStart (dpc.py stress_update); the number
 // of substeps used, or -1
 int updatePoint(const Material &m, const double sig0[6], double rho0, const double de[6], int nsubStart,
-                double sig[6], double &rho, Result &ret, double &ptr, double &qtr) {
-  for (int nsub = std::max(nsubStart, 1); nsub <= m.maxSub; nsub *= 2) {
+                double sig[6], double &rho, Result &ret, double &ptr, double &qtr, bool exact = false) {
+  for (int nsub = std::max(nsubStart, 1); nsub <= (exact ? std::max(nsubStart, 1) : m.maxSub); nsub *= 2) {
     double sub[6];
     for (int i = 0; i < 6; ++i) { sig[i] = sig0[i]; sub[i] = de[i] / nsub; }
     rho = rho0;
@@ -286,7 +328,8 @@ int updatePoint(const Material &m, const double sig0[6], double rho0, const doub
 // The update of dpcStressUpdate plus its tangent d sigma_i / d de_j by forward differences of the
 // whole (substepped) update, for the Newton iteration of the roll FEM. T has one row per point and
 // either 9 columns (plane strain: i, j over [xx, yy, xy], T(k, 3 i + j)) or 36 (T(k, 6 i + j)).
-// Column 18 is also an input here: the fewest substeps to use (>= 1). Substepping changes the
+// Column 18 is also an input here: the fewest substeps to use (>= 1), or minus the exact number
+// (the point fails rather than use more). Substepping changes the
 // backward-Euler path, so the update jumps where a point's substep count changes; a Newton
 // iteration that keeps each point's count from its first evaluation (non-decreasing) sees a
 // smooth update. The perturbation of component j is tangentStep * max(|de|_max, p_b(rho) / K(rho)): the strain of
@@ -307,7 +350,9 @@ long dpcStressTangent(KNM<double> *const &S, KN<double> *const &M, KNM<double> *
     double sig0[6], de[6], sig[6], rho, ptr = 0, qtr = 0, rho0 = at(s, k, 6);
     for (int i = 0; i < 6; ++i) { sig0[i] = at(s, k, i); de[i] = at(s, k, 7 + i); }
     Result ret;
-    int nsub = updatePoint(m, sig0, rho0, de, std::max(1, int(at(s, k, 18))), sig, rho, ret, ptr, qtr);
+    const double nsubIn = at(s, k, 18);
+    int nsub = updatePoint(m, sig0, rho0, de, std::max(1, int(std::abs(nsubIn))), sig, rho, ret, ptr, qtr,
+                           nsubIn < 0);
     if (nsub < 0) { at(s, k, 18) = -1; ++failed; continue; }
     Params P = params(m, rho);
     for (int i = 0; i < 6; ++i) at(s, k, i) = sig[i];

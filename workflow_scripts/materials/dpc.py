@@ -417,37 +417,25 @@ def _apex_return(mat, ev_tr, eq_tr, rho_n):
     return None
 
 
-def return_map_pq(mat: Material, ev_tr: float, eq_tr: float, rho_n: float):
-    """Return a trial elastic strain state onto the DPC surface (backward Euler, secant elasticity).
-
-    ev_tr: trial elastic volumetric compaction (-tr eps_e) [-]; eq_tr: trial elastic equivalent shear
-    strain sqrt(2/3 e_e:e_e) [-]; rho_n: plastic relative density at the start of the increment.
-    Unknowns: plastic compaction dv and equivalent shear strain ds of the increment;
-    rho = rho_n exp(dv), p = K(rho) (ev_tr - dv), q = 3 G(rho) (eq_tr - ds); equations
-    F(p, q, rho) = 0 and (dv, ds) parallel to the flow direction at the returned state. Newton with
-    a finite-difference Jacobian and backtracking; a trial beyond the tension apex returns to it
-    (:func:`_apex_return`).
-    Returns (p, q, rho, dv, ds, region) with region 0 when the trial state is elastic.
-    """
+def _return_newton(mat: Material, ev_tr: float, eq_tr: float, rho_n: float, x):
+    """Newton iteration of the return (:func:`return_map_pq`) from the guess x = (dv, ds): a
+    finite-difference Jacobian, backtracking, the bounds q >= 0 and p >= the apex.
+    Returns (converged, x, residual, pinned_apex): pinned_apex when it stopped with q pinned at 0
+    on a trial below the apex (the apex return takes over)."""
     p_tr, q_tr, _ = _return_state(mat, (0.0, 0.0), ev_tr, eq_tr, rho_n)
-    f0 = float(yield_function(mat, p_tr, q_tr, rho_n))
-    if f0 <= 0.0:
-        return p_tr, q_tr, rho_n, 0.0, 0.0, 0
     K, G = (float(v) for v in elastic_moduli(mat, rho_n))
     scale = float(mat.hydrostatic_yield(rho_n))
     # bounds: q >= 0 (ds <= eq_tr) and p >= the shear-line apex -d / tan(beta) (dv <= dv_max)
     ds_max = max(eq_tr, 0.0)
     dv_max = ev_tr + float(mat.cohesion(rho_n)) / (math.tan(float(mat.friction_angle(rho_n))) * K)
-    # Initial guess: linearised consistency along the trial flow direction (no hardening).
     n_v, n_q = (float(v) for v in flow_direction(mat, p_tr, q_tr, rho_n))
     stiff = K * n_v * n_v + 3.0 * G * n_q * n_q
-    lam = f0 / stiff
-    x = np.array([min(lam * n_v, 0.5 * dv_max), min(max(lam * n_q, 0.0), ds_max)])
+    x = np.array(x, dtype=float)
     r = _return_residual(mat, x, ev_tr, eq_tr, rho_n, scale)
     h_min = 1e-7 * scale / max(K, G)
     pinned = 0                      # consecutive iterations with q pinned at 0
     tensile = dv_max < 0.0          # the trial pressure is below the apex -d / tan(beta)
-    for it in range(RETURN_MAX_ITER):
+    for _it in range(RETURN_MAX_ITER):
         if abs(r[0]) <= RETURN_TOL and abs(r[1]) <= RETURN_TOL:
             break
         pinned = pinned + 1 if x[1] >= ds_max * (1.0 - 1e-12) else 0
@@ -473,11 +461,64 @@ def return_map_pq(mat: Material, ev_tr: float, eq_tr: float, rho_n: float):
             step *= 0.5
         x, r = xt, rt
     converged = abs(r[0]) <= RETURN_TOL and abs(r[1]) <= RETURN_TOL
-    if not converged and tensile and x[1] >= ds_max * (1.0 - 1e-12):    # q pinned at 0: the apex
+    pinned_apex = (not converged) and tensile and x[1] >= ds_max * (1.0 - 1e-12)
+    return converged, x, r, pinned_apex
+
+
+def return_map_pq(mat: Material, ev_tr: float, eq_tr: float, rho_n: float):
+    """Return a trial elastic strain state onto the DPC surface (backward Euler, secant elasticity).
+
+    ev_tr: trial elastic volumetric compaction (-tr eps_e) [-]; eq_tr: trial elastic equivalent shear
+    strain sqrt(2/3 e_e:e_e) [-]; rho_n: plastic relative density at the start of the increment.
+    Unknowns: plastic compaction dv and equivalent shear strain ds of the increment;
+    rho = rho_n exp(dv), p = K(rho) (ev_tr - dv), q = 3 G(rho) (eq_tr - ds); equations
+    F(p, q, rho) = 0 and (dv, ds) parallel to the flow direction at the returned state. Newton with
+    a finite-difference Jacobian and backtracking (:func:`_return_newton`); a trial beyond the
+    tension apex returns to it (:func:`_apex_return`). If the Newton iteration from the linearised
+    guess fails (large trials: the moduli and p_b change by e-folds over the increment), the same
+    equations are solved by continuation: the trial scaled by lambda from the yield point to 1 in
+    4, then 16, then 64 levels, each solve starting from the previous solution. The result is the
+    same backward-Euler state, so the update stays one smooth function of the increment (a Newton
+    iteration over the FE problem needs that; substepping changes the answer).
+    Returns (p, q, rho, dv, ds, region) with region 0 when the trial state is elastic.
+    """
+    p_tr, q_tr, _ = _return_state(mat, (0.0, 0.0), ev_tr, eq_tr, rho_n)
+    f0 = float(yield_function(mat, p_tr, q_tr, rho_n))
+    if f0 <= 0.0:
+        return p_tr, q_tr, rho_n, 0.0, 0.0, 0
+    K, G = (float(v) for v in elastic_moduli(mat, rho_n))
+    ds_max = max(eq_tr, 0.0)
+    dv_max = ev_tr + float(mat.cohesion(rho_n)) / (math.tan(float(mat.friction_angle(rho_n))) * K)
+    # Initial guess: linearised consistency along the trial flow direction (no hardening).
+    n_v, n_q = (float(v) for v in flow_direction(mat, p_tr, q_tr, rho_n))
+    lam = f0 / (K * n_v * n_v + 3.0 * G * n_q * n_q)
+    x0 = (min(lam * n_v, 0.5 * dv_max), min(max(lam * n_q, 0.0), ds_max))
+    converged, x, r, pinned_apex = _return_newton(mat, ev_tr, eq_tr, rho_n, x0)
+    if pinned_apex:                                  # q pinned at 0 on a tensile trial: the apex
         apex = _apex_return(mat, ev_tr, eq_tr, rho_n)
         if apex is not None:
             p, q, rho, dv, ds = apex
             return p, q, rho, dv, ds, int(yield_region(mat, p, rho))
+    if not converged and not pinned_apex:
+        lo, hi = 0.0, 1.0                            # the yield point along the scaled trial
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            p_m, q_m, _ = _return_state(mat, (0.0, 0.0), mid * ev_tr, mid * eq_tr, rho_n)
+            if float(yield_function(mat, p_m, q_m, rho_n)) > 0.0:
+                hi = mid
+            else:
+                lo = mid
+        levels = 4
+        while levels <= 64 and not converged:
+            y, ok = np.zeros(2), True
+            for k in range(1, levels + 1):
+                lam_k = lo + (1.0 - lo) * k / levels
+                ok, y, r, _ = _return_newton(mat, lam_k * ev_tr, lam_k * eq_tr, rho_n, y)
+                if not ok:
+                    break
+            if ok:
+                converged, x = True, y
+            levels *= 4
     if not converged:
         raise ReturnMappingError(
             f"DPC return did not converge in {RETURN_MAX_ITER} iterations: ev_tr = {ev_tr:.6g}, "
