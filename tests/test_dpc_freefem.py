@@ -375,3 +375,21 @@ def test_plugin_update_is_continuous_along_growing_increments(mat, tmp_path):
     # and the end point is the Python reference's single step
     ref, rho, _ = _plane_update(mat, base, de, 1)
     np.testing.assert_allclose(sig[-1], ref, rtol=0, atol=1e-6 * np.abs(ref).max())
+
+
+def test_elastoplastic_roll_residual_has_the_newton_tangent_as_its_derivative(tmp_path):
+    """The development case of the elastoplastic roll FEM (bench/dpc_roll2d.edp, CI mesh, nip
+    prefilled, third Newton iterate of step 3): finite differences of the FE residual along the
+    Newton direction approach J d linearly in the step (first-order differences of a smooth
+    residual), down to 1e-3 of |J d| at eps = 1e-3. This holds only if the stress update is one
+    smooth function of the velocity (no substep changes between evaluations) and the Jacobian is
+    its derivative; with substep changes the error grew as 1/eps (2.6e3 at eps = 1e-6)."""
+    from bench_dpc_roll2d import run
+
+    summary = run(tmp_path, feed_velocity=0.002, inlet_ny=11, n_axial=16, steps=3, cfl=0.1, prefill=0.573,
+                  newton_tol=1e-6, jacobian_elastic=0.0, jacobian_check_step=3, slip_regularization=0.01,
+                  vtk_every=0)
+    check = dict(summary["jacobian_check"])
+    assert summary["steps_run"] == 3 and not summary["stopped"]
+    assert check[1e-3] < 2e-3
+    assert check[1e-3] < 0.1 * check[1e-1] and check[1e-2] < 0.3 * check[1e-1]   # falls with eps

@@ -1,0 +1,93 @@
+"""Development bench: the elastoplastic DPC in the plane-strain roll FEM (bench/dpc_roll2d.edp).
+
+Runs the pseudo-time case on the uniform-feed scene and writes one row per step (Newton
+iterations, last relative update, mass in and out, gap density and pressure, largest plastic
+density, plastic cells, largest density rate, seconds) to ``steps.csv`` and the run's summary to
+``summary.json`` in --out. Not a workflow stage; docs/development.md has what it measured.
+
+    python bench/bench_dpc_roll2d.py --out results/bench/dpc_roll2d
+    python bench/bench_dpc_roll2d.py --feed-velocity 0.00244 --prefill 0.7 --steps 300
+    python bench/bench_dpc_roll2d.py --steps 3 --jacobian-check-step 3    # residual vs its Jacobian
+"""
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+from workflow_scripts.common.config import load_config, scene_path  # noqa: E402
+from workflow_scripts.common.freefem import run_freefem, write_params_idp  # noqa: E402
+from workflow_scripts.feed.inlet_field import make_feed, write_inlet_velocity  # noqa: E402
+from workflow_scripts.fem.balance import check_feed  # noqa: E402
+from workflow_scripts.fem.plane_strain import fem_parameters, material_parameters  # noqa: E402
+
+SCRIPT = REPO / "bench" / "dpc_roll2d.edp"
+STEP_COLUMNS = ["step", "newton_iterations", "relative_update", "mass_in", "mass_out", "gap_density",
+                "gap_pressure", "plastic_density_max", "plastic_cells", "density_rate_max", "seconds"]
+
+
+def run(out: Path, feed_velocity: float, inlet_ny: int, n_axial: int, steps: int, cfl: float,
+        prefill: float, newton_tol: float, jacobian_elastic: float, jacobian_check_step: int,
+        slip_regularization: float, vtk_every: int) -> dict:
+    cfg = load_config(scene_path("uniform-feed"), {
+        "feed": {"uniform_velocity": feed_velocity},
+        "fem": {"mesh": {"inlet_ny": inlet_ny, "n_axial": n_axial},
+                "solver": {"slip_regularization": slip_regularization}}})
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "vtk").mkdir(exist_ok=True)
+    nodes, times, vz, period, _meta = make_feed(cfg)
+    inlet = write_inlet_velocity(out / "inlet_velocity.txt", nodes, times, vz, period)
+    balance = check_feed(cfg, nodes, times, vz, period, dimension=2)
+    params = fem_parameters(cfg, inlet)
+    params.update(material_parameters(cfg))
+    params.update({"nSpinupMax": steps, "rhoInitialGap": prefill, "vtkEvery": vtk_every,
+                   "dpcRollCfl": cfl, "dpcRollNewtonTol": newton_tol,
+                   "dpcRollJacobianElastic": jacobian_elastic,
+                   "dpcRollJacobianCheckStep": jacobian_check_step})
+    write_params_idp(out / "params.idp", params, header="bench/bench_dpc_roll2d.py")
+    text = run_freefem(SCRIPT, out, log=out / "freefem.log")
+    rows = [line.split()[1:] for line in text.splitlines() if line.startswith("step ")]
+    table = pd.DataFrame([[float(v) for v in r] for r in rows], columns=STEP_COLUMNS)
+    table.to_csv(out / "steps.csv", index=False)
+    check = [tuple(map(float, line.split()[1:3])) for line in text.splitlines() if line.startswith("jacobian_check")]
+    stopped = [line for line in text.splitlines() if line.startswith(("stopped", "density_left_range"))]
+    summary = {
+        "feed_velocity": feed_velocity, "mesh": [inlet_ny, n_axial], "cfl": cfl, "prefill": prefill,
+        "gap_density_balance": float(balance["gap_density_required"]),
+        "steps_run": int(len(table)), "steps_requested": steps,
+        "steps_newton_converged": int((table["relative_update"] < newton_tol).sum()),
+        "last": table.iloc[-1].to_dict() if len(table) else {},
+        "stopped": stopped, "jacobian_check": check,
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    return summary
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", type=Path, default=REPO / "results" / "bench" / "dpc_roll2d")
+    ap.add_argument("--feed-velocity", type=float, default=0.002, help="uniform inlet velocity [m/s]")
+    ap.add_argument("--mesh", type=int, nargs=2, default=(11, 16), metavar=("INLET_NY", "N_AXIAL"))
+    ap.add_argument("--steps", type=int, default=200, help="pseudo-time steps")
+    ap.add_argument("--cfl", type=float, default=0.1, help="cell transits per local pseudo-time step")
+    ap.add_argument("--prefill", type=float, default=0.0,
+                    help="start the nip at this gap density (stick-zone mass balance); 0: at the inlet density")
+    ap.add_argument("--newton-tol", type=float, default=1e-6, help="relative velocity update that ends Newton")
+    ap.add_argument("--jacobian-elastic", type=float, default=1e-3,
+                    help="fraction of the elastic stiffness added to the Jacobian (not to the residual)")
+    ap.add_argument("--jacobian-check-step", type=int, default=0, help="step whose 3rd Newton iterate is checked")
+    ap.add_argument("--slip-regularization", type=float, default=0.01, help="fraction of the roll speed")
+    ap.add_argument("--vtk-every", type=int, default=0)
+    a = ap.parse_args(argv)
+    s = run(a.out, a.feed_velocity, a.mesh[0], a.mesh[1], a.steps, a.cfl, a.prefill, a.newton_tol,
+            a.jacobian_elastic, a.jacobian_check_step, a.slip_regularization, a.vtk_every)
+    print(json.dumps(s, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
