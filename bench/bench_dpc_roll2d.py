@@ -32,7 +32,7 @@ STEP_COLUMNS = ["step", "newton_iterations", "relative_update", "mass_in", "mass
 
 def run(out: Path, feed_velocity: float, inlet_ny: int, n_axial: int, steps: int, cfl: float,
         prefill: float, newton_tol: float, jacobian_elastic: float, jacobian_check_step: int,
-        slip_regularization: float, vtk_every: int) -> dict:
+        slip_regularization: float, vtk_every: int, harden_above: bool = False) -> dict:
     cfg = load_config(scene_path("uniform-feed"), {
         "feed": {"uniform_velocity": feed_velocity},
         "fem": {"mesh": {"inlet_ny": inlet_ny, "n_axial": n_axial},
@@ -47,7 +47,7 @@ def run(out: Path, feed_velocity: float, inlet_ny: int, n_axial: int, steps: int
     params.update({"nSpinupMax": steps, "rhoInitialGap": prefill, "vtkEvery": vtk_every,
                    "dpcRollCfl": cfl, "dpcRollNewtonTol": newton_tol,
                    "dpcRollJacobianElastic": jacobian_elastic,
-                   "dpcRollJacobianCheckStep": jacobian_check_step})
+                   "dpcRollJacobianCheckStep": jacobian_check_step, "dpcRollHardenAbove": int(harden_above)})
     write_params_idp(out / "params.idp", params, header="bench/bench_dpc_roll2d.py")
     text = run_freefem(SCRIPT, out, log=out / "freefem.log")
     rows = [line.split()[1:] for line in text.splitlines() if line.startswith("step ")]
@@ -57,6 +57,7 @@ def run(out: Path, feed_velocity: float, inlet_ny: int, n_axial: int, steps: int
     stopped = [line for line in text.splitlines() if line.startswith(("stopped", "density_left_range"))]
     summary = {
         "feed_velocity": feed_velocity, "mesh": [inlet_ny, n_axial], "cfl": cfl, "prefill": prefill,
+        "harden_above_range": bool(harden_above),
         "gap_density_balance": float(balance["gap_density_required"]),
         "steps_run": int(len(table)), "steps_requested": steps,
         "steps_newton_converged": int((table["relative_update"] < newton_tol).sum()),
@@ -82,9 +83,11 @@ def main(argv=None) -> int:
     ap.add_argument("--jacobian-check-step", type=int, default=0, help="step whose 3rd Newton iterate is checked")
     ap.add_argument("--slip-regularization", type=float, default=0.01, help="fraction of the roll speed")
     ap.add_argument("--vtk-every", type=int, default=0)
+    ap.add_argument("--harden-above", action="store_true",
+                    help="p_b and d keep hardening above the calibrated density range (power law of p_b's end slope)")
     a = ap.parse_args(argv)
     s = run(a.out, a.feed_velocity, a.mesh[0], a.mesh[1], a.steps, a.cfl, a.prefill, a.newton_tol,
-            a.jacobian_elastic, a.jacobian_check_step, a.slip_regularization, a.vtk_every)
+            a.jacobian_elastic, a.jacobian_check_step, a.slip_regularization, a.vtk_every, a.harden_above)
     print(json.dumps(s, indent=2))
     return 0
 

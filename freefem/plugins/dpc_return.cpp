@@ -63,15 +63,22 @@ double form(const Material &m, int f, double r) {
 
 // all parameters at one density (dpc.py _params, elastic_moduli); outside the range clamped or refused
 Params params(const Material &m, double rho) {
-  double r = rho;
+  double r = rho, harden = 1.0;
   if (!(r >= m.rhoMin && r <= m.rhoMax)) {
-    if (m.refuse) ExecError("dpc_return: relative density outside the valid range of the material "
-                            "(dpcRefuseOutOfRange = 1)");
+    if (m.refuse == 1) ExecError("dpc_return: relative density outside the valid range of the material "
+                                 "(dpcRefuseOutOfRange = 1)");
     ++clampCount;
     r = std::min(std::max(r, m.rhoMin), m.rhoMax);
+    // refuse = 2 (development option): above the range p_b and d keep hardening as the power law
+    // rho^k with p_b's end slope k = d ln p_b / d ln rho (beta, R and the elasticity stay clamped)
+    if (m.refuse == 2 && rho > m.rhoMax) {
+      const double e = 1e-4;
+      double k = std::log(form(m, 3, m.rhoMax) / form(m, 3, m.rhoMax * (1.0 - e))) / -std::log(1.0 - e);
+      harden = std::pow(rho / m.rhoMax, k);
+    }
   }
   Params P;
-  P.d = form(m, 0, r); P.beta = form(m, 1, r); P.R = form(m, 2, r); P.pb = form(m, 3, r);
+  P.d = form(m, 0, r) * harden; P.beta = form(m, 1, r); P.R = form(m, 2, r); P.pb = form(m, 3, r) * harden;
   double E = form(m, 4, r), nu = form(m, 5, r);
   P.tb = std::tan(P.beta);
   P.pa = (P.pb - P.R * P.d) / (1.0 + P.R * P.tb);
