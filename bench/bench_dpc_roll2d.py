@@ -32,11 +32,13 @@ STEP_COLUMNS = ["step", "newton_iterations", "relative_update", "mass_in", "mass
 
 def run(out: Path, feed_velocity: float, inlet_ny: int, n_axial: int, steps: int, cfl: float,
         prefill: float, newton_tol: float, jacobian_elastic: float, jacobian_check_step: int,
-        slip_regularization: float, vtk_every: int, harden_above: bool = False) -> dict:
+        slip_regularization: float, vtk_every: int, harden_above: bool = False,
+        roll_friction: float | None = None) -> dict:
     cfg = load_config(scene_path("uniform-feed"), {
         "feed": {"uniform_velocity": feed_velocity},
         "fem": {"mesh": {"inlet_ny": inlet_ny, "n_axial": n_axial},
-                "solver": {"slip_regularization": slip_regularization}}})
+                "solver": {"slip_regularization": slip_regularization},
+                **({"friction_roll": roll_friction} if roll_friction is not None else {})}})
     out.mkdir(parents=True, exist_ok=True)
     (out / "vtk").mkdir(exist_ok=True)
     nodes, times, vz, period, _meta = make_feed(cfg)
@@ -57,7 +59,7 @@ def run(out: Path, feed_velocity: float, inlet_ny: int, n_axial: int, steps: int
     stopped = [line for line in text.splitlines() if line.startswith(("stopped", "density_left_range"))]
     summary = {
         "feed_velocity": feed_velocity, "mesh": [inlet_ny, n_axial], "cfl": cfl, "prefill": prefill,
-        "harden_above_range": bool(harden_above),
+        "harden_above_range": bool(harden_above), "roll_friction": float(cfg["fem"]["friction_roll"]),
         "gap_density_balance": float(balance["gap_density_required"]),
         "steps_run": int(len(table)), "steps_requested": steps,
         "steps_newton_converged": int((table["relative_update"] < newton_tol).sum()),
@@ -83,11 +85,13 @@ def main(argv=None) -> int:
     ap.add_argument("--jacobian-check-step", type=int, default=0, help="step whose 3rd Newton iterate is checked")
     ap.add_argument("--slip-regularization", type=float, default=0.01, help="fraction of the roll speed")
     ap.add_argument("--vtk-every", type=int, default=0)
+    ap.add_argument("--roll-friction", type=float, default=None, help="Coulomb coefficient on the rolls (scene's by default)")
     ap.add_argument("--harden-above", action="store_true",
                     help="p_b and d keep hardening above the calibrated density range (power law of p_b's end slope)")
     a = ap.parse_args(argv)
     s = run(a.out, a.feed_velocity, a.mesh[0], a.mesh[1], a.steps, a.cfl, a.prefill, a.newton_tol,
-            a.jacobian_elastic, a.jacobian_check_step, a.slip_regularization, a.vtk_every, a.harden_above)
+            a.jacobian_elastic, a.jacobian_check_step, a.slip_regularization, a.vtk_every, a.harden_above,
+            a.roll_friction)
     print(json.dumps(s, indent=2))
     return 0
 
