@@ -2,6 +2,7 @@
 
     python bench/dem_bench.py bare       # LIGGGHTS' own throughput: a bare settling box, same contact model
     python bench/dem_bench.py parallel   # ci DEM cut short, 1 vs 2 MPI processes: wall time and throughput
+    python bench/dem_bench.py parallel demo --end-time 0.4   # the same for another scene
     python bench/dem_bench.py scene ci   # a scene's full DEM: wall time, CPU time, atom-steps/s
 
 Results go to results/bench/dem_<what>.json. atom-steps/s = sum over output intervals of
@@ -88,8 +89,8 @@ def bare(n_particles: int = 2000) -> dict:
     return res
 
 
-def _short_ci(end_time: float, extra=None):
-    cfg = validate_config(deep_merge(load_config("ci"), extra or {}))
+def _short_scene(end_time: float, name: str = "ci", extra=None):
+    cfg = validate_config(deep_merge(load_config(name), extra or {}))
     return cfg, int(round(end_time / float(cfg["dem"]["timestep"])))
 
 
@@ -98,11 +99,11 @@ def _atom_steps(work: Path, p: dict) -> float:
     return float((rows[:, DREC.RECORD_COLUMNS.index("atoms")] * p["output_every"]).sum())
 
 
-def parallel(end_time: float = 0.6) -> dict:
-    res = {"what": f"ci DEM to t = {end_time} s, 1 vs 2 MPI processes", "runs": {}}
+def parallel(end_time: float = 0.6, name: str = "ci") -> dict:
+    res = {"what": f"{name} DEM to t = {end_time} s, 1 vs 2 MPI processes", "runs": {}}
     tables = {}
     with tempfile.TemporaryDirectory() as tmp:
-        cfg, end = _short_ci(end_time)
+        cfg, end = _short_scene(end_time, name)
         G.write_geometry(cfg, Path(tmp) / "geometry")
         for n in (1, 2):
             work, out = Path(tmp) / f"work{n}", Path(tmp) / f"dem{n}"
@@ -154,13 +155,15 @@ def main(argv=None) -> int:
     ap.add_argument("what", choices=["bare", "parallel", "scene"])
     ap.add_argument("scene", nargs="?", default="ci")
     ap.add_argument("--keep", default=None, help="scene: keep geometry/, work/ and dem/ in this folder")
+    ap.add_argument("--end-time", type=float, default=0.6, help="parallel: simulated time of each run [s]")
     args = ap.parse_args(argv)
     if shutil.which("liggghts") is None:
         print("liggghts not installed", file=sys.stderr)
         return 1
-    res = {"bare": bare, "parallel": parallel}.get(args.what, lambda: scene(args.scene, args.keep))()
+    res = {"bare": bare, "parallel": lambda: parallel(args.end_time, args.scene)}.get(
+        args.what, lambda: scene(args.scene, args.keep))()
     OUT.mkdir(parents=True, exist_ok=True)
-    name = f"dem_{args.what}" + (f"_{args.scene}" if args.what == "scene" else "")
+    name = f"dem_{args.what}" + (f"_{args.scene}" if args.what == "scene" or args.scene != "ci" else "")
     (OUT / f"{name}.json").write_text(json.dumps(res, indent=1, default=float) + "\n")
     print(json.dumps(res, indent=1, default=float))
     return 0
