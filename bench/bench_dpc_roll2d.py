@@ -33,7 +33,7 @@ STEP_COLUMNS = ["step", "newton_iterations", "relative_update", "mass_in", "mass
 def run(out: Path, feed_velocity: float, inlet_ny: int, n_axial: int, steps: int, cfl: float,
         prefill: float, newton_tol: float, jacobian_elastic: float, jacobian_check_step: int,
         slip_regularization: float, vtk_every: int, harden_above: bool = False,
-        roll_friction: float | None = None) -> dict:
+        roll_friction: float | None = None, friction_arc_deg: float = 0.0) -> dict:
     cfg = load_config(scene_path("uniform-feed"), {
         "feed": {"uniform_velocity": feed_velocity},
         "fem": {"mesh": {"inlet_ny": inlet_ny, "n_axial": n_axial},
@@ -49,7 +49,8 @@ def run(out: Path, feed_velocity: float, inlet_ny: int, n_axial: int, steps: int
     params.update({"nSpinupMax": steps, "rhoInitialGap": prefill, "vtkEvery": vtk_every,
                    "dpcRollCfl": cfl, "dpcRollNewtonTol": newton_tol,
                    "dpcRollJacobianElastic": jacobian_elastic,
-                   "dpcRollJacobianCheckStep": jacobian_check_step, "dpcRollHardenAbove": int(harden_above)})
+                   "dpcRollJacobianCheckStep": jacobian_check_step, "dpcRollHardenAbove": int(harden_above),
+                   "dpcRollFrictionArcDeg": friction_arc_deg})
     write_params_idp(out / "params.idp", params, header="bench/bench_dpc_roll2d.py")
     text = run_freefem(SCRIPT, out, log=out / "freefem.log")
     rows = [line.split()[1:] for line in text.splitlines() if line.startswith("step ")]
@@ -60,6 +61,7 @@ def run(out: Path, feed_velocity: float, inlet_ny: int, n_axial: int, steps: int
     summary = {
         "feed_velocity": feed_velocity, "mesh": [inlet_ny, n_axial], "cfl": cfl, "prefill": prefill,
         "harden_above_range": bool(harden_above), "roll_friction": float(cfg["fem"]["friction_roll"]),
+        "friction_arc_deg": friction_arc_deg,
         "gap_density_balance": float(balance["gap_density_required"]),
         "steps_run": int(len(table)), "steps_requested": steps,
         "steps_newton_converged": int((table["relative_update"] < newton_tol).sum()),
@@ -86,12 +88,14 @@ def main(argv=None) -> int:
     ap.add_argument("--slip-regularization", type=float, default=0.01, help="fraction of the roll speed")
     ap.add_argument("--vtk-every", type=int, default=0)
     ap.add_argument("--roll-friction", type=float, default=None, help="Coulomb coefficient on the rolls (scene's by default)")
+    ap.add_argument("--friction-arc", type=float, default=0.0,
+                    help="roll friction only within this angle of the gap [deg] (0: the whole arc)")
     ap.add_argument("--harden-above", action="store_true",
                     help="p_b and d keep hardening above the calibrated density range (power law of p_b's end slope)")
     a = ap.parse_args(argv)
     s = run(a.out, a.feed_velocity, a.mesh[0], a.mesh[1], a.steps, a.cfl, a.prefill, a.newton_tol,
             a.jacobian_elastic, a.jacobian_check_step, a.slip_regularization, a.vtk_every, a.harden_above,
-            a.roll_friction)
+            a.roll_friction, a.friction_arc)
     print(json.dumps(s, indent=2))
     return 0
 
