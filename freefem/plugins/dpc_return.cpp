@@ -23,7 +23,12 @@
 //       18 substeps used (-1: failed even with the most). Returns the failed points.
 //   M = [rhoMin, rhoMax, alpha, refuseOutOfRange, returnTol, returnMaxIter, maxSubsteps,
 //        apexMaxIter, apexPinned, then for cohesion, friction angle, cap eccentricity, p_b,
-//        Young's modulus, Poisson's ratio: kind (0 poly, 1 exp_poly), c0, c1, c2, c3]  (39 values)
+//        Young's modulus, Poisson's ratio: kind (0 poly, 1 exp_poly), c0, c1, c2, c3]  (39 values);
+//       refuseOutOfRange: 0 clamp, 1 refuse, 2 clamp but keep p_b and d hardening above rhoMax
+//       (a development option of bench/dpc_roll2d.edp)
+//   long dpcStressTangent(real[int,int] &S, real[int] &M, real[int,int] &T)
+//       dpcStressUpdate plus the tangent d sigma / d increment in T (9 columns: plane strain
+//       [xx, yy, xy]; 36: all six); column 18 of S in: the fewest substeps (or minus the exact number).
 //   long dpcReturnClampCount()  density evaluations clamped to [rhoMin, rhoMax] since the load.
 #include "ff++.hpp"
 #include <cmath>
