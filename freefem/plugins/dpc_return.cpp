@@ -294,34 +294,6 @@ long dpcReturnPQ(KNM<double> *const &S, KN<double> *const &M) {
   return failed;
 }
 
-// substepping as dpc.py stress_update: 1, 2, 4, ... maxSub equal substeps until all converge
-long dpcStressUpdate(KNM<double> *const &S, KN<double> *const &M) {
-  Material m = readMaterial(*M);
-  KNM<double> &s = *S;
-  if (s.M() < 19) ExecError("dpcStressUpdate: the state matrix needs 19 columns");
-  long failed = 0;
-  for (long k = 0; k < s.N(); ++k) {
-    double de[6];
-    for (int i = 0; i < 6; ++i) de[i] = at(s, k, 7 + i);
-    bool ok = false;
-    for (int nsub = 1; nsub <= m.maxSub && !ok; nsub *= 2) {
-      double sig[6], rho = at(s, k, 6), sub[6], ptr = 0, qtr = 0;
-      for (int i = 0; i < 6; ++i) { sig[i] = at(s, k, i); sub[i] = de[i] / nsub; }
-      Result ret;
-      ok = true;
-      for (int j = 0; j < nsub && ok; ++j) ok = updateOnce(m, sig, sub, rho, ret, ptr, qtr);
-      if (ok) {
-        for (int i = 0; i < 6; ++i) at(s, k, i) = sig[i];
-        Params P = params(m, rho);
-        at(s, k, 6) = rho; at(s, k, 13) = ret.region; at(s, k, 14) = ptr; at(s, k, 15) = qtr;
-        at(s, k, 16) = P.K; at(s, k, 17) = P.G; at(s, k, 18) = nsub;
-      }
-    }
-    if (!ok) { at(s, k, 18) = -1; ++failed; }
-  }
-  return failed;
-}
-
 // one point's update with substeps 1, 2, 4, ... from nsubStart (dpc.py stress_update); the number
 // of substeps used, or -1
 int updatePoint(const Material &m, const double sig0[6], double rho0, const double de[6], int nsubStart,
@@ -335,6 +307,32 @@ int updatePoint(const Material &m, const double sig0[6], double rho0, const doub
     if (ok) return nsub;
   }
   return -1;
+}
+
+// the update of row k of the state matrix in place (columns as dpcStressUpdate); the substeps used,
+// or -1 (column 18 = -1, the rest of the row unchanged)
+int updateRow(const Material &m, KNM<double> &s, long k, int nsubStart, bool exact) {
+  double sig0[6], de[6], sig[6], rho, ptr = 0, qtr = 0;
+  for (int i = 0; i < 6; ++i) { sig0[i] = at(s, k, i); de[i] = at(s, k, 7 + i); }
+  Result ret;
+  int nsub = updatePoint(m, sig0, at(s, k, 6), de, nsubStart, sig, rho, ret, ptr, qtr, exact);
+  if (nsub < 0) { at(s, k, 18) = -1; return -1; }
+  Params P = params(m, rho);
+  for (int i = 0; i < 6; ++i) at(s, k, i) = sig[i];
+  at(s, k, 6) = rho; at(s, k, 13) = ret.region; at(s, k, 14) = ptr; at(s, k, 15) = qtr;
+  at(s, k, 16) = P.K; at(s, k, 17) = P.G; at(s, k, 18) = nsub;
+  return nsub;
+}
+
+// substepping as dpc.py stress_update: 1, 2, 4, ... maxSub equal substeps until all converge
+long dpcStressUpdate(KNM<double> *const &S, KN<double> *const &M) {
+  Material m = readMaterial(*M);
+  KNM<double> &s = *S;
+  if (s.M() < 19) ExecError("dpcStressUpdate: the state matrix needs 19 columns");
+  long failed = 0;
+  for (long k = 0; k < s.N(); ++k)
+    if (updateRow(m, s, k, 1, false) < 0) ++failed;
+  return failed;
 }
 
 // The update of dpcStressUpdate plus its tangent d sigma_i / d de_j by forward differences of the
@@ -359,17 +357,12 @@ long dpcStressTangent(KNM<double> *const &S, KN<double> *const &M, KNM<double> *
   const double tangentStep = 1e-5;
   long failed = 0;
   for (long k = 0; k < s.N(); ++k) {
-    double sig0[6], de[6], sig[6], rho, ptr = 0, qtr = 0, rho0 = at(s, k, 6);
+    double sig0[6], de[6], sig[6], rho0 = at(s, k, 6);
     for (int i = 0; i < 6; ++i) { sig0[i] = at(s, k, i); de[i] = at(s, k, 7 + i); }
-    Result ret;
     const double nsubIn = at(s, k, 18);
-    int nsub = updatePoint(m, sig0, rho0, de, std::max(1, int(std::abs(nsubIn))), sig, rho, ret, ptr, qtr,
-                           nsubIn < 0);
-    if (nsub < 0) { at(s, k, 18) = -1; ++failed; continue; }
-    Params P = params(m, rho);
-    for (int i = 0; i < 6; ++i) at(s, k, i) = sig[i];
-    at(s, k, 6) = rho; at(s, k, 13) = ret.region; at(s, k, 14) = ptr; at(s, k, 15) = qtr;
-    at(s, k, 16) = P.K; at(s, k, 17) = P.G; at(s, k, 18) = nsub;
+    int nsub = updateRow(m, s, k, std::max(1, int(std::abs(nsubIn))), nsubIn < 0);
+    if (nsub < 0) { ++failed; continue; }
+    for (int i = 0; i < 6; ++i) sig[i] = at(s, k, i);
     Params P0 = params(m, rho0);
     double demax = 0;
     for (int i = 0; i < 6; ++i) demax = std::max(demax, std::abs(de[i]));
