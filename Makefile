@@ -11,7 +11,7 @@ SCENE ?= demo
 APT_PACKAGES := liggghts freefem++ libfreefem++ libfreefem++-dev g++ openmpi-bin
 export FF_LOADPATH := /usr/lib/freefem++
 
-.PHONY: help setup system-packages venv demo scene-file run test test-fast validate lint clean-results
+.PHONY: help setup system-packages venv demo scene-file run test test-fast validate lint bench clean-results
 
 help:
 	@echo "make demo     install what is missing, run the '$(SCENE)' scene (results/$(SCENE)/)"
@@ -19,6 +19,7 @@ help:
 	@echo "make run SCENE=<name> CORES=<n>   run any scene in config/scenes/"
 	@echo "make validate SCENE=<name>        check a scene's config, run nothing"
 	@echo "make lint     snakemake --lint, snakefmt --check, ruff (part of make test)"
+	@echo "make bench    run time against error: the knob ladders (docs/knobs.md; LADDERS=<base>/<ladder> ...)"
 
 setup: system-packages venv
 
@@ -72,6 +73,20 @@ test: setup lint
 
 validate: scene-file venv
 	$(VENV)/bin/python -m workflow_scripts.common.validation $(SCENE)
+
+# Run time against error (docs/knobs.md): each ladder is a sweep scene overlaid on its base scene,
+# <base>/<ladder>; its table, recommendation and Pareto plot are copied to docs/knobs/. Not part of
+# make test (the demo ladder runs seven DEMs); the suite runs the analytical ladder as its tiny form.
+LADDERS ?= analytical/knobs-analytical uniform-feed/knobs-uniform demo/knobs-demo
+bench: setup
+	@set -e; for pair in $(LADDERS); do base=$${pair%%/*}; ladder=$${pair##*/}; \
+	  echo "make bench: $$ladder (on $$base)"; \
+	  $(VENV)/bin/snakemake --configfile config/scenes/$$base.yaml config/scenes/$$ladder.yaml --cores $(CORES); \
+	  mkdir -p docs/knobs; \
+	  cp results/$$ladder/knobs/knob_table.csv docs/knobs/$$ladder.csv; \
+	  cp results/$$ladder/knobs/recommended.md docs/knobs/$$ladder.md; \
+	  cp results/$$ladder/knobs/pareto.png docs/knobs/$$ladder.png; \
+	done
 
 # The workflow's own lint, the Snakemake formatter and ruff (pyflakes, import order): see pyproject.toml.
 lint: venv

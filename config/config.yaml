@@ -13,6 +13,7 @@ scene: default            # results go to results/<scene>/
 case: null                # set per case by a sweep (results/<scene>/<case>/); null outside sweeps
 sweep:
   table: null             # sweep table (TSV/CSV: a 'case' column + dotted-key columns); null = single run
+  reference: null         # knob ladder: the case the others are measured against (docs/knobs.md); null = plain sweep
 seed: 15485863            # master seed (prime > 10000, a LIGGGHTS requirement); derived seeds are recorded
 
 # ----------------------------------------------------------------------------------------------

@@ -27,9 +27,10 @@ properties:
   sweep:
     type: object
     additionalProperties: false
-    default: {table: null}
+    default: {table: null, reference: null}
     properties:
       table: {type: ["string", "null"], default: null, description: "sweep table path (TSV/CSV), relative to the repository root or absolute"}
+      reference: {type: ["string", "null"], default: null, description: "knob ladder: the case the others are measured against (run time against error); null = a plain sweep"}
   seed:
     type: integer
     minimum: 10001

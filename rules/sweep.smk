@@ -14,6 +14,12 @@ for _name, _over in SWEEP_CASES:
         SWEEP_CONFIGS[_name] = validate_config(case_config(config, _name, _over))
     except ConfigError as _exc:
         _problems += [f"sweep case '{_name}': {line}" for line in str(_exc).splitlines()]
+SWEEP_REFERENCE = config["sweep"].get("reference")
+if SWEEP_REFERENCE and SWEEP_REFERENCE not in SWEEP_CONFIGS:
+    _problems.append(
+        f"config error: sweep.reference = {SWEEP_REFERENCE!r}: not a case of the sweep table "
+        f"(cases: {', '.join(SWEEP_CONFIGS)})"
+    )
 if _problems:
     sys.stderr.write("\n".join(_problems) + "\nrollsim: sweep refused before any job ran.\n")
     sys.exit(1)
@@ -75,3 +81,27 @@ rule sweep_summary:
         metrics=["result.rho.mean", "result.rho.heterogeneity"],
     script:
         "../workflow_scripts/sweep/summary.py"
+
+
+# A knob ladder (sweep.reference set): wall time against error of every case (docs/knobs.md).
+rule sweep_knobs:
+    input:
+        summaries=[case_summary_path(c) for c in SWEEP_CONFIGS.values()],
+    output:
+        table=f"results/{SCENE}/knobs/knob_table.csv",
+        recommended=f"results/{SCENE}/knobs/recommended.csv",
+        markdown=f"results/{SCENE}/knobs/recommended.md",
+        plot=report(f"results/{SCENE}/knobs/pareto.png", caption="../report/knobs.rst", category="Sweep"),
+    log:
+        f"results/{SCENE}/logs/sweep_knobs.log",
+    conda:
+        "../envs/rollsim.yaml"
+    container:
+        CONTAINER
+    params:
+        cases=SWEEP_CASES,
+        configs=SWEEP_CONFIGS,
+        reference=SWEEP_REFERENCE,
+        scene=SCENE,
+    script:
+        "../workflow_scripts/sweep/knob_report.py"

@@ -93,7 +93,7 @@ def case_config(base: Mapping, case: str, overrides: Mapping) -> dict:
     """The config of one case: the scene's config with the overrides, ``case`` set, no sweep."""
     cfg = deep_merge({k: v for k, v in base.items() if k != "sweep"}, overrides)
     cfg["case"] = case
-    cfg["sweep"] = {"table": None}
+    cfg["sweep"] = {"table": None, "reference": None}
     return cfg
 
 
