@@ -8,12 +8,15 @@ density, plastic cells, largest density rate, seconds) to ``steps.csv`` and the 
     python bench/bench_dpc_roll2d.py --out results/bench/dpc_roll2d
     python bench/bench_dpc_roll2d.py --feed-velocity 0.00244 --prefill 0.7 --steps 300
     python bench/bench_dpc_roll2d.py --steps 3 --jacobian-check-step 3    # residual vs its Jacobian
+    python bench/bench_dpc_roll2d.py --inlet-angle 30                     # inlet between the rolls
 """
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 REPO = Path(__file__).resolve().parent.parent
@@ -30,10 +33,22 @@ STEP_COLUMNS = ["step", "newton_iterations", "relative_update", "mass_in", "mass
                 "gap_pressure", "plastic_density_max", "plastic_cells", "density_rate_max", "seconds"]
 
 
+def between_rolls_inlet(cfg, angle_deg: float) -> dict:
+    """Axial position [m] and half height [m] of an inlet face at roll angle ``angle_deg`` from the gap."""
+    geo = cfg["geometry"]
+    radius = 0.5 * float(geo["rolls"]["diameter"])
+    theta = math.radians(angle_deg)
+    z_inlet = float(geo["rolls"]["center_z"]) - radius * math.sin(theta)
+    half = radius + 0.5 * float(geo["rolls"]["gap"]) - radius * math.cos(theta)
+    if half >= 0.5 * float(geo["chamber"]["side"]):
+        raise ValueError(f"--inlet-angle {angle_deg}: the face lies upstream of where the rolls meet the chamber")
+    return {"zInlet": z_inlet, "inletHalf": half}
+
+
 def run(out: Path, feed_velocity: float, inlet_ny: int, n_axial: int, steps: int, cfl: float,
         prefill: float, newton_tol: float, jacobian_elastic: float, jacobian_check_step: int,
         slip_regularization: float, vtk_every: int, harden_above: bool = False,
-        roll_friction: float | None = None, friction_arc_deg: float = 0.0) -> dict:
+        roll_friction: float | None = None, friction_arc_deg: float = 0.0, inlet_angle_deg: float = 0.0) -> dict:
     cfg = load_config(scene_path("uniform-feed"), {
         "feed": {"uniform_velocity": feed_velocity},
         "fem": {"mesh": {"inlet_ny": inlet_ny, "n_axial": n_axial},
@@ -42,9 +57,19 @@ def run(out: Path, feed_velocity: float, inlet_ny: int, n_axial: int, steps: int
     out.mkdir(parents=True, exist_ok=True)
     (out / "vtk").mkdir(exist_ok=True)
     nodes, times, vz, period, _meta = make_feed(cfg)
-    inlet = write_inlet_velocity(out / "inlet_velocity.txt", nodes, times, vz, period)
     balance = check_feed(cfg, nodes, times, vz, period, dimension=2)
+    inlet_face = {}
+    if inlet_angle_deg > 0:
+        # the region between the rolls only: the inlet face at roll angle inlet_angle_deg spans the
+        # roll surfaces; the same flow per width enters it (v scaled by the face heights' ratio)
+        inlet_face = between_rolls_inlet(cfg, inlet_angle_deg)
+        half = inlet_face["inletHalf"]
+        nodes = np.column_stack([np.zeros(inlet_ny), np.linspace(-half, half, inlet_ny)])
+        vz = vz * (0.5 * float(cfg["geometry"]["chamber"]["side"]) / half)
+    inlet = write_inlet_velocity(out / "inlet_velocity.txt", nodes, times, vz, period)
     params = fem_parameters(cfg, inlet)
+    if inlet_face:
+        params["zInlet"] = inlet_face["zInlet"]
     params.update(material_parameters(cfg))
     params.update({"nSpinupMax": steps, "rhoInitialGap": prefill, "vtkEvery": vtk_every,
                    "dpcRollCfl": cfl, "dpcRollNewtonTol": newton_tol,
@@ -61,7 +86,7 @@ def run(out: Path, feed_velocity: float, inlet_ny: int, n_axial: int, steps: int
     summary = {
         "feed_velocity": feed_velocity, "mesh": [inlet_ny, n_axial], "cfl": cfl, "prefill": prefill,
         "harden_above_range": bool(harden_above), "roll_friction": float(cfg["fem"]["friction_roll"]),
-        "friction_arc_deg": friction_arc_deg,
+        "friction_arc_deg": friction_arc_deg, "inlet_angle_deg": inlet_angle_deg, **inlet_face,
         "gap_density_balance": float(balance["gap_density_required"]),
         "steps_run": int(len(table)), "steps_requested": steps,
         "steps_newton_converged": int((table["relative_update"] < newton_tol).sum()),
@@ -92,10 +117,12 @@ def main(argv=None) -> int:
                     help="roll friction only within this angle of the gap [deg] (0: the whole arc)")
     ap.add_argument("--harden-above", action="store_true",
                     help="p_b and d keep hardening above the calibrated density range (power law of p_b's end slope)")
+    ap.add_argument("--inlet-angle", type=float, default=0.0,
+                    help="inlet face between the rolls at this roll angle from the gap [deg] (0: the chamber section at z1)")
     a = ap.parse_args(argv)
     s = run(a.out, a.feed_velocity, a.mesh[0], a.mesh[1], a.steps, a.cfl, a.prefill, a.newton_tol,
             a.jacobian_elastic, a.jacobian_check_step, a.slip_regularization, a.vtk_every, a.harden_above,
-            a.roll_friction, a.friction_arc)
+            a.roll_friction, a.friction_arc, a.inlet_angle)
     print(json.dumps(s, indent=2))
     return 0
 
