@@ -137,13 +137,14 @@ def test_analytical_ladder_recommends_the_fastest_case_within_each_threshold(ana
     table = pd.read_csv(out / "knobs" / "knob_table.csv")
     rec = pd.read_csv(out / "knobs" / "recommended.csv")
     assert set(rec["threshold"]) == set(THRESHOLDS)
-    outputs = set(rec["output"]) - {"all"}
+    outputs = set(rec["output"]) - {"all", "all_but_nip_angle"}
     assert {"peak_pressure", "roll_force", "nip_angle"} <= outputs
+    # the combined errors: the largest over the outputs (without the nip angle for the second)
+    np.testing.assert_array_equal(table["error.all"], table[[f"error.{o}" for o in outputs]].max(axis=1))
+    np.testing.assert_array_equal(table["error.all_but_nip_angle"],
+                                  table[[f"error.{o}" for o in outputs - {"nip_angle"}]].max(axis=1))
     for _, r in rec.iterrows():
-        if r["output"] == "all":
-            err = table[[f"error.{o}" for o in outputs]].max(axis=1)
-        else:
-            err = table[f"error.{r['output']}"]
+        err = table[f"error.{r['output']}"]
         eligible = table[(err <= r["threshold"]) | (table["case"] == "ref")]
         assert r["case"] == eligible.loc[eligible["wall_s"].idxmin(), "case"]
         assert r["error"] <= r["threshold"]

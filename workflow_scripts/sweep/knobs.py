@@ -129,19 +129,39 @@ def pareto_front(seconds: np.ndarray, error: np.ndarray) -> np.ndarray:
     return front
 
 
-def recommend(table: pd.DataFrame, outputs: Sequence[str], thresholds: Sequence[float] = THRESHOLDS,
-              reference: str | None = None) -> pd.DataFrame:
-    """The fastest case within each threshold, per output and over all outputs (``all``).
+def combined_error(table: pd.DataFrame, outputs: Sequence[str]) -> np.ndarray:
+    """Each case's largest error over ``outputs``; NaN where one of them is missing."""
+    stacked = np.vstack([table[f"error.{o}"].to_numpy(float) for o in outputs])
+    finite = np.all(np.isfinite(stacked), axis=0)
+    return np.where(finite, np.max(np.where(np.isfinite(stacked), stacked, 0.0), axis=0), np.nan)
 
-    ``table`` has ``case``, ``wall_s`` and ``error.<output>`` columns. ``all`` takes each case's
-    largest error over the outputs the reference has; a case missing one of them is not eligible.
-    The reference itself (error 0) is always eligible, so every row has an answer.
+
+def combined_groups(outputs: Sequence[str]) -> dict[str, list[str]]:
+    """The combined rows of the report: ``all`` outputs, and ``all_but_nip_angle``.
+
+    The second exists because the FEM's nip angle (the end of gross slip, ``nip_angle_deg``) moves
+    with the mesh and the slip regularisation far more than any other output (docs/knobs.md).
+    """
+    groups = {"all": list(outputs)} if outputs else {}
+    rest = [o for o in outputs if o != "nip_angle"]
+    if "nip_angle" in outputs and len(rest) > 0:
+        groups["all_but_nip_angle"] = rest
+    return groups
+
+
+def recommend(table: pd.DataFrame, outputs: Sequence[str], thresholds: Sequence[float] = THRESHOLDS,
+              reference: str | None = None, groups: Mapping[str, Sequence[str]] | None = None) -> pd.DataFrame:
+    """The fastest case within each threshold, per output and per group of outputs.
+
+    ``table`` has ``case``, ``wall_s`` and ``error.<output>`` columns. A group (default: ``all``
+    outputs) takes each case's largest error over its outputs; a case missing one of them is not
+    eligible. The reference itself (error 0) is always eligible, so every row has an answer.
     """
     rows = []
     errors = {o: table[f"error.{o}"].to_numpy(float) for o in outputs}
-    if outputs:
-        stacked = np.vstack([errors[o] for o in outputs])
-        errors["all"] = np.where(np.all(np.isfinite(stacked), axis=0), np.nanmax(stacked, axis=0), np.nan)
+    groups = {"all": list(outputs)} if groups is None and outputs else (groups or {})
+    for name, members in groups.items():
+        errors[name] = combined_error(table, members)
     seconds = table["wall_s"].to_numpy(float)
     for output, err in errors.items():
         for tol in thresholds:
@@ -311,20 +331,23 @@ def plot_pareto(table: pd.DataFrame, outputs: Sequence[str], reference: str, out
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
-    panels = list(outputs) + (["all"] if outputs else [])
+    groups = combined_groups(outputs)
+    # outputs no knob changes (every error at round-off, e.g. the inlet of a uniform feed) get no panel
+    moving = [o for o in outputs if np.nanmax(np.r_[table[f"error.{o}"].to_numpy(float), 0.0]) > 1e-12]
+    panels = moving + list(groups)
     n_c = min(3, max(1, len(panels)))
     n_r = max(1, math.ceil(len(panels) / n_c))
     fig, axes = plt.subplots(n_r, n_c, figsize=(4.2 * n_c, 3.4 * n_r), squeeze=False, constrained_layout=True)
     seconds = table["wall_s"].to_numpy(float)
-    stacked = np.vstack([table[f"error.{o}"].to_numpy(float) for o in outputs]) if outputs else None
     for k, ax in enumerate(axes.ravel()):
         if k >= len(panels):
             ax.axis("off")
             continue
         name = panels[k]
-        if name == "all":
-            err = np.where(np.all(np.isfinite(stacked), axis=0), np.nanmax(stacked, axis=0), np.nan)
+        if name in groups:
+            err = combined_error(table, groups[name])
         else:
             err = table[f"error.{name}"].to_numpy(float)
         floor = 1e-6                      # the reference's 0 drawn on the log axis
@@ -341,6 +364,9 @@ def plot_pareto(table: pd.DataFrame, outputs: Sequence[str], reference: str, out
                             xytext=(3, 2), textcoords="offset points")
         ax.set_xscale("log")
         ax.set_yscale("log")
+        ax.xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel("wall time of the case [s]")
         ax.set_ylabel(f"relative error, {name}")
     fig.suptitle((title or f"Run time against error (reference: {reference}; lines at 2 % and 5 %)")
@@ -354,7 +380,7 @@ def recommendation_markdown(recommended: pd.DataFrame, table: pd.DataFrame, refe
     ref_s = float(table.loc[table["case"] == reference, "wall_s"].iloc[0])
     lines = [f"# Knob ladder `{scene}`: the fastest case within 2 % and 5 %", "",
              f"Reference case `{reference}` ({ref_s:.3g} s). Error: relative to the reference; `all` is "
-             "the largest error over the outputs below. Time: the sum of the Snakemake benchmark files "
+             "the largest error over the outputs below, `all_but_nip_angle` the same without the nip angle. Time: the sum of the Snakemake benchmark files "
              "of the case's jobs (shared DEM and bridge jobs included), measured in one run.", "",
              "Outputs: " + ", ".join(f"{o} [{u}]" for o, u in output_units().items()
                                      if o in set(recommended["output"])) + ".", "",
@@ -376,7 +402,10 @@ def write_knob_report(cases, configs, reference: str, scene: str, table_out, rec
     bad = [c for c in table.columns if c.startswith("wall_s") and not np.all(np.isfinite(table[c]))]
     if bad:
         raise ValueError(f"non-finite wall time in {bad}")
-    recommended = recommend(table, outputs, reference=reference)
+    groups = combined_groups(outputs)
+    for name, members in groups.items():
+        table[f"error.{name}"] = combined_error(table, members)
+    recommended = recommend(table, outputs, reference=reference, groups=groups)
     write_csv_atomic(table, table_out)
     write_csv_atomic(recommended, recommended_out)
     write_text_atomic(markdown_out, recommendation_markdown(recommended, table, reference, scene))
