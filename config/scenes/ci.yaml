@@ -13,6 +13,9 @@ fem:
   # 21 x 24 mesh: 274 steps, 60 s); against 21 x 24 the gap density differs by 0.12 %, the gap
   # pressure by 4.4 %, the roll force by 1 % (bench/bench_fem2d_refinement.py has the uniform-feed
   # errors of each mesh).
+  # Knob ladder (docs/knobs.md, uniform feed): this mesh is the mesh11x16 rung, 0.05 of the 31 x 36
+  # reference's time; gap density 0.18 %, roll force 0.43 %, peak pressure 1.6 %, gap pressure 5.6 %
+  # off it (the fastest rung within 5 % on all of these is 11 x 16 with CFL 1 and a 3e-3 steadiness test).
   mesh: {inlet_ny: 11, n_axial: 16}
   # steady: the steady state under the period-mean DEM feed. In physical time this feed becomes
   # periodic only at dt 0.0125 s, with one phase per period whose Picard iteration stalls near the

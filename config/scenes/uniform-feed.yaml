@@ -16,6 +16,8 @@ fem:
   # and the tests): fem_solve converges in ~110 spin-up steps, 71 s on the 2-core VM (14-20 s
   # at 11 x 16). Off the refinement study's Richardson limit at 19 x 27 (close to this mesh): gap
   # density 0.01 %, gap pressure 3.7 % (11 x 16: 0.2 % and 7.6 %).
+  # Knob ladder (docs/knobs.md): the fastest rung within 2 % of the 31 x 36 reference on gap density,
+  # gap and peak pressure and roll force (0.14 of its time; gap pressure 1.6 %).
   mesh: {inlet_ny: 21, n_axial: 24}
   time: {mode: steady, screw_periods: 1, spinup_max_steps: 300}
   solver: {tolerance: 1.0e-4, max_iterations: 40}
