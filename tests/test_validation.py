@@ -40,6 +40,7 @@ BAD = [
     ({"dem": {"particle": {"youngs_modulus": "1.0e10"}}}, "dem.particle.youngs_modulus", "1.0e+10"),
     ({"fem": {"dimension": 4}}, "fem.dimension", "is not one of"),
     ({"dem": {"timestep": 3.0e-7}}, "dem.output_interval", "whole multiple"),
+    ({"dem": {"phases": {"relax_time": 0.015}}}, "dem.phases.relax_time", "whole multiple"),
     ({"geometry": {"screw": {"flight_diameter": 0.04}}}, "geometry.screw.flight_diameter", "casing"),
     ({"geometry": {"stations": {"z3": 0.16}}}, "geometry.stations.z3", "increase"),
     ({"coarse_graining": {"turns": 9}}, "coarse_graining.turns", "steady_turns"),

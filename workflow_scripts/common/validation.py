@@ -214,6 +214,12 @@ def check_dem_run(cfg: Mapping) -> list[ConfigProblem]:
         if abs(ratio - round(ratio)) > 1e-6 * max(1.0, ratio):
             out.append(ConfigProblem(f"dem.phases.{key}", d["phases"][key],
                                      f"must be a whole multiple of dem.output_interval = {dt_out} s"))
+    relax = float(d["phases"].get("relax_time", 0.0))
+    ratio = relax / dt_out
+    if abs(ratio - round(ratio)) > 1e-6 * max(1.0, ratio) or relax > float(d["phases"]["loading_time"]):
+        out.append(ConfigProblem("dem.phases.relax_time", d["phases"].get("relax_time"),
+                                 f"must be a whole multiple of dem.output_interval = {dt_out} s and <= "
+                                 f"dem.phases.loading_time = {d['phases']['loading_time']} s"))
     hopper_end = float(g["stations"]["z1"]) - float(g["screw"]["length"]) + float(g["hopper"]["z_start"]) \
         + float(g["hopper"]["length"])
     if not hopper_end < float(g["stations"]["z0"]):
