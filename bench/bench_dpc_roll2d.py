@@ -9,6 +9,7 @@ density, plastic cells, largest density rate, seconds) to ``steps.csv`` and the 
     python bench/bench_dpc_roll2d.py --feed-velocity 0.00244 --prefill 0.7 --steps 300
     python bench/bench_dpc_roll2d.py --steps 3 --jacobian-check-step 3    # residual vs its Jacobian
     python bench/bench_dpc_roll2d.py --inlet-angle 30                     # inlet between the rolls
+    python bench/bench_dpc_roll2d.py --outlet roll_speed                  # exit at the roll speed
 """
 import argparse
 import json
@@ -48,11 +49,12 @@ def between_rolls_inlet(cfg, angle_deg: float) -> dict:
 def run(out: Path, feed_velocity: float, inlet_ny: int, n_axial: int, steps: int, cfl: float,
         prefill: float, newton_tol: float, jacobian_elastic: float, jacobian_check_step: int,
         slip_regularization: float, vtk_every: int, harden_above: bool = False,
-        roll_friction: float | None = None, friction_arc_deg: float = 0.0, inlet_angle_deg: float = 0.0) -> dict:
+        roll_friction: float | None = None, friction_arc_deg: float = 0.0, inlet_angle_deg: float = 0.0,
+        outlet: str = "traction_free") -> dict:
     cfg = load_config(scene_path("uniform-feed"), {
         "feed": {"uniform_velocity": feed_velocity},
         "fem": {"mesh": {"inlet_ny": inlet_ny, "n_axial": n_axial},
-                "solver": {"slip_regularization": slip_regularization},
+                "solver": {"slip_regularization": slip_regularization}, "outlet": outlet,
                 **({"friction_roll": roll_friction} if roll_friction is not None else {})}})
     out.mkdir(parents=True, exist_ok=True)
     (out / "vtk").mkdir(exist_ok=True)
@@ -86,7 +88,7 @@ def run(out: Path, feed_velocity: float, inlet_ny: int, n_axial: int, steps: int
     summary = {
         "feed_velocity": feed_velocity, "mesh": [inlet_ny, n_axial], "cfl": cfl, "prefill": prefill,
         "harden_above_range": bool(harden_above), "roll_friction": float(cfg["fem"]["friction_roll"]),
-        "friction_arc_deg": friction_arc_deg, "inlet_angle_deg": inlet_angle_deg, **inlet_face,
+        "friction_arc_deg": friction_arc_deg, "inlet_angle_deg": inlet_angle_deg, **inlet_face, "outlet": outlet,
         "gap_density_balance": float(balance["gap_density_required"]),
         "steps_run": int(len(table)), "steps_requested": steps,
         "steps_newton_converged": int((table["relative_update"] < newton_tol).sum()),
@@ -119,10 +121,12 @@ def main(argv=None) -> int:
                     help="p_b and d keep hardening above the calibrated density range (power law of p_b's end slope)")
     ap.add_argument("--inlet-angle", type=float, default=0.0,
                     help="inlet face between the rolls at this roll angle from the gap [deg] (0: the chamber section at z1)")
+    ap.add_argument("--outlet", choices=("traction_free", "roll_speed"), default="traction_free",
+                    help="outlet at the narrowest gap: traction-free, or the axial velocity at the roll speed")
     a = ap.parse_args(argv)
     s = run(a.out, a.feed_velocity, a.mesh[0], a.mesh[1], a.steps, a.cfl, a.prefill, a.newton_tol,
             a.jacobian_elastic, a.jacobian_check_step, a.slip_regularization, a.vtk_every, a.harden_above,
-            a.roll_friction, a.friction_arc, a.inlet_angle)
+            a.roll_friction, a.friction_arc, a.inlet_angle, a.outlet)
     print(json.dumps(s, indent=2))
     return 0
 
