@@ -95,8 +95,31 @@ def run(out: Path, feed_velocity: float, inlet_ny: int, n_axial: int, steps: int
         "last": table.iloc[-1].to_dict() if len(table) else {},
         "stopped": stopped, "jacobian_check": check,
     }
+    summary["final_state"] = final_state(out / "vtk" / "final.vtu", float(cfg["geometry"]["rolls"]["center_z"]),
+                                         float(cfg["geometry"]["rolls"]["gap"]))
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
+
+
+def final_state(vtu: Path, z_gap: float, gap: float) -> dict:
+    """Where the last state is densest and loosest, and its centreline density ahead of the gap."""
+    import meshio
+
+    mesh = meshio.read(vtu)
+    cells = mesh.cells[0].data
+    centre = mesh.points[cells].mean(axis=1)[:, :2]
+    rho = np.asarray(mesh.cell_data["relative_density"][0], float).ravel()
+    hi, lo = int(np.argmax(rho)), int(np.argmin(rho))
+    near_axis = np.abs(centre[:, 1]) < 0.4 * gap      # cells within 0.4 gap widths of the axis
+    order = np.argsort(centre[near_axis, 0])
+    return {
+        "density_max": float(rho[hi]), "density_max_at_mm_before_gap": 1e3 * float(z_gap - centre[hi, 0]),
+        "density_max_at_y_mm": 1e3 * float(centre[hi, 1]),
+        "density_min": float(rho[lo]), "density_min_at_mm_before_gap": 1e3 * float(z_gap - centre[lo, 0]),
+        "density_min_at_y_mm": 1e3 * float(centre[lo, 1]),
+        "centreline_mm_before_gap": (1e3 * (z_gap - centre[near_axis, 0][order])).round(2).tolist(),
+        "centreline_density": rho[near_axis][order].round(4).tolist(),
+    }
 
 
 def main(argv=None) -> int:
