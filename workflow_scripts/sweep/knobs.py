@@ -7,7 +7,8 @@ this module gathers
 
 * the **wall time**: the sum of the ``s`` column of every Snakemake ``benchmark:`` file of the jobs
   that made it, including the shared stages (DEM, bridge) it reuses from the case that owns them,
-  so a FEM-only rung is charged the DEM it reads;
+  so a FEM-only rung is charged the DEM it reads (and the same sum of their CPU time, which other
+  jobs on the machine inflate less);
 * the **outputs users read** (:data:`OUTPUTS`): inlet ⟨v_z⟩ and total inflow, gap density, gap and
   peak pressure, roll force per width, nip angle, ribbon edge amplitude and period;
 * their **relative error** against the reference, |x − x_ref| / |x_ref|; the inlet field's error
@@ -203,19 +204,22 @@ def stage_owners(configs: Mapping[str, Mapping]) -> dict[str, dict[str, str]]:
     return out
 
 
-def read_benchmark_seconds(path: str | Path) -> float:
-    """Wall seconds of one Snakemake benchmark file (the mean of its repeats)."""
+def read_benchmark_seconds(path: str | Path, column: str = "s") -> float:
+    """Seconds of one Snakemake benchmark file (the mean of its repeats): wall (``s``) or CPU
+    (``cpu_time``, the job's processes' CPU time)."""
     df = pd.read_csv(path, sep="\t")
-    if "s" not in df.columns or df.empty:
-        raise ValueError(f"{path}: not a Snakemake benchmark file (no 's' column)")
-    return float(df["s"].mean())
+    if column not in df.columns or df.empty:
+        raise ValueError(f"{path}: not a Snakemake benchmark file (no '{column}' column)")
+    return float(df[column].mean())
 
 
-def case_wall_seconds(case: str, configs: Mapping[str, Mapping], run_dir: str | Path = ".") -> tuple[float, dict]:
+def case_wall_seconds(case: str, configs: Mapping[str, Mapping], run_dir: str | Path = ".",
+                      column: str = "s") -> tuple[float, dict]:
     """Wall time of a case [s]: its own benchmark files and those of the shared stages it reads.
 
     Returns (total, {rule: seconds}). A shared stage's rules are charged to every case that reads
-    it (their files sit with the case that ran them).
+    it (their files sit with the case that ran them). ``column="cpu_time"`` sums CPU time instead,
+    which a job sharing the machine with others inflates less than its wall time.
     """
     run_dir = Path(run_dir)
     owners = stage_owners(configs)[case]
@@ -224,13 +228,13 @@ def case_wall_seconds(case: str, configs: Mapping[str, Mapping], run_dir: str | 
     own_dir = run_dir / results_dir(configs[case]) / "benchmarks"
     for path in sorted(own_dir.glob("*.tsv")):
         if path.stem not in shared_rules:
-            per_rule[path.stem] = read_benchmark_seconds(path)
+            per_rule[path.stem] = read_benchmark_seconds(path, column)
     for stage, rules in STAGE_RULES.items():
         owner_dir = run_dir / results_dir(configs[owners[stage]]) / "benchmarks"
         for rule in rules:
             path = owner_dir / f"{rule}.tsv"
             if path.exists():
-                per_rule[rule] = read_benchmark_seconds(path)
+                per_rule[rule] = read_benchmark_seconds(path, column)
     if not per_rule:
         raise ValueError(f"case '{case}': no benchmark files under {own_dir}")
     return float(sum(per_rule.values())), per_rule
@@ -286,7 +290,9 @@ def knob_table(cases: Sequence[tuple[str, Mapping]], configs: Mapping[str, Mappi
     inlets = {}
     for name in names:
         seconds, _ = case_wall_seconds(name, configs, run_dir)
-        row = {"case": name, "knob": knob_label(overrides[name], overrides[reference]), "wall_s": seconds}
+        cpu, _ = case_wall_seconds(name, configs, run_dir, column="cpu_time")
+        row = {"case": name, "knob": knob_label(overrides[name], overrides[reference]), "wall_s": seconds,
+               "cpu_s": cpu}
         row.update({f"value.{k}": v for k, v in case_values(configs[name], run_dir).items()})
         inlets[name] = case_inlet(configs[name], run_dir)
         row["value.inflow"] = inlets[name][2] if inlets[name] else math.nan
@@ -294,6 +300,7 @@ def knob_table(cases: Sequence[tuple[str, Mapping]], configs: Mapping[str, Mappi
     table = pd.DataFrame(rows)
     ref_row = table.index[table["case"] == reference][0]
     table["time_ratio"] = table["wall_s"] / table.at[ref_row, "wall_s"]
+    table["cpu_ratio"] = table["cpu_s"] / table.at[ref_row, "cpu_s"]
     for name in list(OUTPUTS) + ["inflow"]:
         table[f"error.{name}"] = relative_error(table[f"value.{name}"], table.at[ref_row, f"value.{name}"])
     ref_inlet = inlets[reference]
@@ -381,17 +388,19 @@ def recommendation_markdown(recommended: pd.DataFrame, table: pd.DataFrame, refe
     lines = [f"# Knob ladder `{scene}`: the fastest case within 2 % and 5 %", "",
              f"Reference case `{reference}` ({ref_s:.3g} s). Error: relative to the reference; `all` is "
              "the largest error over the outputs below, `all_but_nip_angle` the same without the nip angle. Time: the sum of the Snakemake benchmark files "
-             "of the case's jobs (shared DEM and bridge jobs included), measured in one run.", "",
+             "of the case's jobs (shared DEM and bridge jobs included), measured in one run; CPU: the same "
+             "sum of their CPU time.", "",
              "Outputs: " + ", ".join(f"{o} [{u}]" for o, u in output_units().items()
                                      if o in set(recommended["output"])) + ".", "",
-             "| output | within | case | knob | wall time [s] | time / reference | error |",
-             "|---|---|---|---|---|---|---|"]
+             "| output | within | case | knob | wall time [s] | time / reference | CPU / reference | error |",
+             "|---|---|---|---|---|---|---|---|"]
     for _, r in recommended.iterrows():
         if r["case"] is None:
-            lines.append(f"| {r['output']} | {r['threshold']:.0%} | none | | | | |")
+            lines.append(f"| {r['output']} | {r['threshold']:.0%} | none | | | | | |")
             continue
+        cpu_ratio = float(table.loc[table["case"] == r["case"], "cpu_ratio"].iloc[0])
         lines.append(f"| {r['output']} | {r['threshold']:.0%} | `{r['case']}` | {r['knob']} | "
-                     f"{r['wall_s']:.3g} | {r['wall_s'] / ref_s:.2f} | {r['error']:.2e} |")
+                     f"{r['wall_s']:.3g} | {r['wall_s'] / ref_s:.2f} | {cpu_ratio:.2f} | {r['error']:.2e} |")
     return "\n".join(lines) + "\n"
 
 
