@@ -240,6 +240,17 @@ def case_wall_seconds(case: str, configs: Mapping[str, Mapping], run_dir: str | 
     return float(sum(per_rule.values())), per_rule
 
 
+#: stage -> the rule-name prefixes whose wall time the table reports per stage
+STAGE_PREFIXES = {"dem_s": ("geometry_dem", "dem_"), "bridge_s": ("bridge_",),
+                  "fem_s": ("fem_", "feed_", "geometry_fem"), "johanson_s": ("johanson_",)}
+
+
+def stage_seconds(per_rule: Mapping[str, float]) -> dict[str, float]:
+    """Wall seconds per stage (DEM, bridge, FEM with its inlet, Johanson) from {rule: seconds}."""
+    return {stage: float(sum(v for rule, v in per_rule.items() if rule.startswith(prefixes)))
+            for stage, prefixes in STAGE_PREFIXES.items()}
+
+
 def case_summaries(cfg: Mapping, run_dir: str | Path = ".") -> dict[str, dict]:
     """The JSON summaries of a case's stages that exist (fem, johanson, ribbon)."""
     base = Path(run_dir) / results_dir(cfg)
@@ -289,10 +300,11 @@ def knob_table(cases: Sequence[tuple[str, Mapping]], configs: Mapping[str, Mappi
     rows = []
     inlets = {}
     for name in names:
-        seconds, _ = case_wall_seconds(name, configs, run_dir)
+        seconds, per_rule = case_wall_seconds(name, configs, run_dir)
         cpu, _ = case_wall_seconds(name, configs, run_dir, column="cpu_time")
         row = {"case": name, "knob": knob_label(overrides[name], overrides[reference]), "wall_s": seconds,
                "cpu_s": cpu}
+        row.update(stage_seconds(per_rule))
         row.update({f"value.{k}": v for k, v in case_values(configs[name], run_dir).items()})
         inlets[name] = case_inlet(configs[name], run_dir)
         row["value.inflow"] = inlets[name][2] if inlets[name] else math.nan
