@@ -10,6 +10,9 @@ fem:
   # the coarsest 3-D mesh, as ci-3d: 5 x 7 inlet nodes, 2 wall layers + 8 graded roll-arc layers,
   # 1200 tetrahedra, P2 velocity (6651 DOFs). The 5 x 7 inlet samples the CG field coarsely; the
   # conservative transfer (regrid.transfer) gives it the CG's total flow in every phase.
+  # Knob ladder (docs/knobs.md): this scene is the `demo` rung, 0.76 of the time of the reference
+  # (2 x stiffer DEM, 12 layers); inflow 1.2 %, gap density 1.4 %, gap pressure 13 %, roll force 10 %
+  # off it (the seed-to-seed floor: 0.16 %, 0.16 %, 1.7 %, 1.2 %).
   mesh: {inlet_nx: 5, inlet_ny: 7, n_axial: 8, velocity_element_3d: P2}
   # steady mode: the steady state under the period-mean DEM feed (a 3-D periodic record costs ~5 min
   # per screw period at this size: scene ci-3d-periodic). Spin-up settings as ci-3d.
