@@ -25,7 +25,7 @@ if SWEEP_TABLE:
         default_target: True
         input:
             rules.sweep_summary.output,
-            rules.sweep_knobs.output if SWEEP_REFERENCE else [],
+            rules.sweep_knob_report.output if SWEEP_REFERENCE else [],
             [f"results/{SCENE}/{name}/provenance/versions.json" for name in SWEEP_CONFIGS],
 
 else:

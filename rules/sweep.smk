@@ -84,7 +84,7 @@ rule sweep_summary:
 
 
 # A knob ladder (sweep.reference set): wall time against error of every case (docs/knobs.md).
-rule sweep_knobs:
+rule sweep_knob_report:
     input:
         summaries=[case_summary_path(c) for c in SWEEP_CONFIGS.values()],
     output:
@@ -93,7 +93,7 @@ rule sweep_knobs:
         markdown=f"results/{SCENE}/knobs/recommended.md",
         plot=report(f"results/{SCENE}/knobs/pareto.png", caption="../report/knobs.rst", category="Sweep"),
     log:
-        f"results/{SCENE}/logs/sweep_knobs.log",
+        f"results/{SCENE}/logs/sweep_knob_report.log",
     conda:
         "../envs/rollsim.yaml"
     container:

@@ -1,4 +1,4 @@
-"""Rule sweep_knobs: run time against error over the cases of a knob ladder (config sweep.reference).
+"""Rule sweep_knob_report: run time against error over the cases of a knob ladder (config sweep.reference).
 
 Writes ``knob_table.csv`` (per case: knob, wall time, time ratio, outputs, relative errors),
 ``recommended.csv`` / ``recommended.md`` (the fastest case within 2 % and 5 % per output) and
