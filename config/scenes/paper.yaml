@@ -4,10 +4,11 @@
 # Deviation (documented in config.yaml): dem.timestep is 0.2 x the Rayleigh step, not Table 2's
 # 5e-6 s, which exceeds the Rayleigh limit of Table 2's own particles.
 # Cluster request (docs/cluster.md section 5): 30 s simulated (10 loading + 13.75 transient + 5 turns
-# x 1.25 s) at dt 2.5e-7 s = 1.2e8 steps x ~8e4 particles = ~1e13 atom-steps; at the measured
-# 0.84-1.0e6 atom-steps/s per core that is ~130 days serial. Request for dem_run (profiles/slurm):
-# 64 MPI ranks (tasks: 64, cpus_per_task: 1), 32 GB, runtime 48 h with retries 3 (each retry resumes
-# from the newest restart): ~4-6 days at an assumed 50-70 % parallel efficiency (not measured).
+# x 1.25 s) at dt 2.5e-7 s = 1.2e8 steps x ~8e4 particles = ~1e13 atom-steps; at the 2.0e6
+# atom-steps/s per core measured with 1e4 particles that is 1330 core-hours at perfect scaling.
+# Request for dem_run (profiles/slurm): 32 MPI ranks (tasks: 32, cpus_per_task: 1), 16 GB, runtime
+# 48 h with retries 3 (each retry resumes from the newest restart): ~3 days, ~2300 core-hours at an
+# assumed 60 % parallel efficiency (measured: 83 % on 2 ranks at 5000 particles per rank).
 # fem_solve (3-D, ~1.2e6 velocity DOFs, sequential FreeFEM): 1 core, 64 GB, 7 days, extrapolated
 # from the 3-D refinement ladder; bridge rules 1 core, 16 GB, 4 h.
 scene: paper
