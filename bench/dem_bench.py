@@ -139,14 +139,23 @@ def _floor_stl(path: Path, side: float, cells: int) -> None:
 
 
 def _bare_inputs(tmp: Path, n_particles: int) -> dict:
-    """Input texts of the bare beds: deep (as `bare`), shallow on a primitive floor, shallow on a mesh."""
+    """Input texts of the bare beds: deep (as `bare`); shallow on a primitive floor and on a meshed
+    floor, static, with curvature_tolerant, with a surface velocity, and turning slowly (move/mesh)."""
     deep = BARE.format(L=0.06, H=0.2, Li=0.058, Hi=0.198, skin=0.002, N=n_particles)
     shallow = BARE.format(L=SHALLOW_SIDE, H=0.2, Li=SHALLOW_SIDE - 0.002, Hi=0.05, skin=0.002, N=n_particles)
     _floor_stl(tmp / "floor.stl", SHALLOW_SIDE, FLOOR_CELLS)
     primitive = "fix floor all wall/gran model hertz tangential history rolling_friction epsd2 primitive type 1 zplane 0.0"
-    meshed = (f"fix floormesh all mesh/surface file {tmp / 'floor.stl'} type 1\n"
-              "fix floor all wall/gran model hertz tangential history rolling_friction epsd2 mesh n_meshes 1 meshes floormesh")
-    return {"bare_deep": deep, "bare_shallow_primitive": shallow, "bare_shallow_mesh": shallow.replace(primitive, meshed)}
+    wall = "fix floor all wall/gran model hertz tangential history rolling_friction epsd2 mesh n_meshes 1 meshes floormesh"
+    mesh = f"fix floormesh all mesh/surface file {tmp / 'floor.stl'} type 1"
+    centre = SHALLOW_SIDE / 2
+    floors = {"bare_shallow_mesh": f"{mesh}\n{wall}",
+              "bare_shallow_mesh_curvature_tolerant": f"{mesh} curvature_tolerant yes\n{wall}",
+              "bare_shallow_mesh_surface_velocity": f"{mesh} surface_vel 0.01 0.0 0.0\n{wall}",
+              # one turn in 100 s: the particles barely move with it, the mesh is re-placed every step
+              "bare_shallow_mesh_turning": (f"{mesh}\n{wall}\nfix floor_turn all move/mesh mesh floormesh rotate "
+                                            f"origin {centre!r} {centre!r} 0.0 axis 0.0 0.0 1.0 period 100.0")}
+    return {"bare_deep": deep, "bare_shallow_primitive": shallow,
+            **{key: shallow.replace(primitive, text) for key, text in floors.items()}}
 
 
 def _scene_variants(text: str, coarse_text: str) -> dict:
@@ -170,12 +179,15 @@ def _scene_variants(text: str, coarse_text: str) -> dict:
             "scene_skin_x0.5": skin(0.5), "scene_skin_x2.5": skin(2.5)}
 
 
-def _wall_contact_fraction(cwd: Path, text: str) -> dict:
-    """Particles touching a wall and particle contacts per particle, one step after the segment's start."""
-    lines = [line for line in text.splitlines() if not line.startswith(("run ", "write_restart", "dump"))]
-    lines = [line + " store_force yes" if line.startswith("fix walls ") else line for line in lines]
+def _wall_contact_fraction(cwd: Path, text: str, wall_fix: str = "walls") -> dict:
+    """Particles touching the wall fix ``wall_fix`` and particle contacts per particle, at the start
+    of the input's last run (that run replaced by one step)."""
+    lines = [line for line in text.splitlines() if not line.startswith(("write_restart", "dump"))]
+    last_run = max(i for i, line in enumerate(lines) if line.startswith("run "))
+    lines = [line + " store_force yes" if line.startswith(f"fix {wall_fix} ") else line for line in lines[:last_run]]
+    force = f"f_force_{wall_fix}"
     lines += ["compute touching all contact/atom",
-              "variable on_wall atom \"(f_force_walls[1]^2+f_force_walls[2]^2+f_force_walls[3]^2)>0\"",
+              f"variable on_wall atom \"({force}[1]^2+{force}[2]^2+{force}[3]^2)>0\"",
               "compute nwall all reduce sum v_on_wall", "compute npair all reduce sum c_touching",
               "thermo_style custom step atoms c_nwall c_npair", "thermo 1", "run 1"]
     _run_liggghts(cwd, "\n".join(lines) + "\n")
@@ -216,12 +228,19 @@ def profile(name: str = "demo", end_time: float = 1.5, keep: str | None = None) 
         res["contacts"] = _wall_contact_fraction(tmp / "contacts", text)
         n_bare = int(round(res["contacts"]["particles"]))
         runs = {**_scene_variants(text, coarse_text), **_bare_inputs(tmp, n_bare)}
+        res["contacts_bare_shallow_mesh"] = _wall_contact_fraction(tmp / "contacts_bare", runs["bare_shallow_mesh"], "floor")
         for key, body in runs.items():
             print(f"dem_bench profile: {key}", file=sys.stderr, flush=True)
             res["runs"][key] = _run_liggghts(tmp / key, body)
     ref = res["runs"]["bare_deep"]["atom_steps_per_s"]
     for r in res["runs"].values():
         r["ratio_to_bare_deep"] = r["atom_steps_per_s"] / ref
+    # fix time above the same bed without walls, per particle on a wall and step [microseconds]
+    for key, no_wall, contacts in (("scene", "scene_no_walls", "contacts"),
+                                   ("bare_shallow_mesh", "bare_deep", "contacts_bare_shallow_mesh")):
+        run, on_wall = res["runs"][key], res[contacts]["fraction_touching_a_wall"] * res[contacts]["particles"]
+        res[f"wall_us_per_contact_step_{key}"] = 1e6 * (run["other_s"] - res["runs"][no_wall]["other_s"]) / (
+            run["steps"] * on_wall)
     res["ratio_to_bare_shallow_mesh"] = (res["runs"]["scene"]["atom_steps_per_s"]
                                          / res["runs"]["bare_shallow_mesh"]["atom_steps_per_s"])
     return res
