@@ -17,6 +17,8 @@ fem:
   dimension: 3
   # Coarse: 5 x 7 inlet nodes (1.5 cm x 1 cm), 2 wall layers + 8 graded roll-arc layers, 1200
   # tetrahedra, P2 velocity (6.7k DOFs). Odd node counts keep the mesh mirror-symmetric in x and y.
+  # Knob ladder (docs/knobs.md, knobs-uniform-3d): this mesh is the `mesh5x7x8` rung, 0.35 of the
+  # time of 7 x 9 x 12; gap density 0.11 %, gap pressure 11 %, roll force 2.9 % off it.
   mesh: {inlet_nx: 5, inlet_ny: 7, n_axial: 8, velocity_element_3d: P2}
   # spin-up CFL 1 (not the base 0.5, a plane-strain decision): with P2 here, CFL 0.5 / steps <= 0.5 s
   # let the gap density overshoot to 0.94 until a gap cell reached rho = 1 (step 13).
