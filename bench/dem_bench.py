@@ -76,26 +76,20 @@ run 4000
 """
 
 
+def deep_bed_input(n_particles: int) -> str:
+    """The bare bed of `bare`: n_particles settled in a 6 cm periodic box, timed over its last run."""
+    return BARE.format(L=0.06, H=0.2, Li=0.058, Hi=0.198, skin=0.002, N=n_particles)
+
+
 def bare(n_particles: int = 2000) -> dict:
-    side = 0.06
-    height = 0.2
     with tempfile.TemporaryDirectory() as tmp:
-        Path(tmp, "in.bare").write_text(BARE.format(L=side, H=height, Li=side - 0.002, Hi=height - 0.002,
-                                                    skin=0.002, N=n_particles))
         t0 = time.time()
-        out = subprocess.run(["liggghts", "-in", "in.bare", "-log", "none"], cwd=tmp, capture_output=True,
-                             text=True, timeout=600).stdout
+        run = _run_liggghts(Path(tmp), deep_bed_input(n_particles))
         wall = time.time() - t0
-    loop = [line for line in out.splitlines() if line.startswith("Loop time")]
-    # "Loop time of T on P procs for S steps with N atoms[, finish time ...]"
-    words = loop[-1].replace(",", " ").split()
-    loop_time = float(words[3])
-    atoms = int(words[words.index("atoms") - 1])
-    res = {"what": "bare LIGGGHTS: a settled bed in a box (0.5 s of settling first), Hertz + epsd2, "
-                   "r = 2 mm, E = 8e6 Pa, dt = 2.5e-5 s, periodic in x and y, no meshes; timed: the last 4000 steps", "particles": atoms,
-           "steps": 4000, "loop_time_s": loop_time, "wall_s": wall,
-           "atom_steps_per_s": atoms * 4000 / loop_time}
-    return res
+    return {"what": "bare LIGGGHTS: a settled bed in a box (0.5 s of settling first), Hertz + epsd2, "
+                    "r = 2 mm, E = 8e6 Pa, dt = 2.5e-5 s, periodic in x and y, no meshes; timed: the last "
+                    f"{run['steps']} steps", "particles": run["atoms"], "steps": run["steps"],
+            "loop_time_s": run["loop_time_s"], "wall_s": wall, "atom_steps_per_s": run["atom_steps_per_s"]}
 
 
 PROFILE_STEPS = 4000
@@ -109,6 +103,7 @@ def loop_breakdown(log_text: str) -> dict:
     loops = [line for line in log_text.splitlines() if line.startswith("Loop time")]
     if not loops:
         raise RuntimeError("no 'Loop time' line in the LIGGGHTS output (the run failed?)")
+    # "Loop time of T on P procs for S steps with N atoms[, finish time ...]"
     words = loops[-1].replace(",", " ").split()
     res = {"loop_time_s": float(words[3]), "steps": int(words[words.index("steps") - 1]),
            "atoms": int(words[words.index("atoms") - 1])}
@@ -141,7 +136,7 @@ def _floor_stl(path: Path, side: float, cells: int) -> None:
 def _bare_inputs(tmp: Path, n_particles: int) -> dict:
     """Input texts of the bare beds: deep (as `bare`); shallow on a primitive floor and on a meshed
     floor, static, with curvature_tolerant, with a surface velocity, and turning slowly (move/mesh)."""
-    deep = BARE.format(L=0.06, H=0.2, Li=0.058, Hi=0.198, skin=0.002, N=n_particles)
+    deep = deep_bed_input(n_particles)
     shallow = BARE.format(L=SHALLOW_SIDE, H=0.2, Li=SHALLOW_SIDE - 0.002, Hi=0.05, skin=0.002, N=n_particles)
     _floor_stl(tmp / "floor.stl", SHALLOW_SIDE, FLOOR_CELLS)
     primitive = "fix floor all wall/gran model hertz tangential history rolling_friction epsd2 primitive type 1 zplane 0.0"

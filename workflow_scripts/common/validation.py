@@ -154,6 +154,12 @@ def check_geometry(cfg: Mapping) -> list[ConfigProblem]:
     return out
 
 
+def is_whole_multiple(value: float, step: float) -> bool:
+    """``value`` is a whole multiple of ``step`` (0 included), to a relative 1e-6."""
+    ratio = value / step
+    return abs(ratio - round(ratio)) <= 1e-6 * max(1.0, ratio)
+
+
 def check_dem(cfg: Mapping) -> list[ConfigProblem]:
     d = cfg["dem"]
     g = cfg["geometry"]
@@ -181,7 +187,7 @@ def check_dem(cfg: Mapping) -> list[ConfigProblem]:
                                  f"{dt_r:.3g} s = {frac * dt_r:.3g} s (r_min = {r_min:.3g} m, "
                                  f"E = {float(d['particle']['youngs_modulus']) * scale:.3g} Pa)"))
     ratio = float(d["output_interval"]) / float(d["timestep"])
-    if abs(ratio - round(ratio)) > 1e-6 * ratio or round(ratio) < 1:
+    if not is_whole_multiple(float(d["output_interval"]), float(d["timestep"])) or round(ratio) < 1:
         out.append(ConfigProblem("dem.output_interval", d["output_interval"],
                                  f"must be a whole multiple of dem.timestep = {d['timestep']} (ratio {ratio:.6g})"))
     if not int(d["phases"]["steady_turns"]) >= int(cfg["coarse_graining"]["turns"]):
@@ -209,14 +215,11 @@ def check_dem_run(cfg: Mapping) -> list[ConfigProblem]:
     out: list[ConfigProblem] = []
     dt_out = float(d["output_interval"])
     for key in ("loading_time", "transient_time"):
-        value = float(d["phases"][key])
-        ratio = value / dt_out
-        if abs(ratio - round(ratio)) > 1e-6 * max(1.0, ratio):
+        if not is_whole_multiple(float(d["phases"][key]), dt_out):
             out.append(ConfigProblem(f"dem.phases.{key}", d["phases"][key],
                                      f"must be a whole multiple of dem.output_interval = {dt_out} s"))
     relax = float(d["phases"].get("relax_time", 0.0))
-    ratio = relax / dt_out
-    if abs(ratio - round(ratio)) > 1e-6 * max(1.0, ratio) or relax > float(d["phases"]["loading_time"]):
+    if not is_whole_multiple(relax, dt_out) or relax > float(d["phases"]["loading_time"]):
         out.append(ConfigProblem("dem.phases.relax_time", d["phases"].get("relax_time"),
                                  f"must be a whole multiple of dem.output_interval = {dt_out} s and <= "
                                  f"dem.phases.loading_time = {d['phases']['loading_time']} s"))

@@ -133,8 +133,7 @@ def pareto_front(seconds: np.ndarray, error: np.ndarray) -> np.ndarray:
 def combined_error(table: pd.DataFrame, outputs: Sequence[str]) -> np.ndarray:
     """Each case's largest error over ``outputs``; NaN where one of them is missing."""
     stacked = np.vstack([table[f"error.{o}"].to_numpy(float) for o in outputs])
-    finite = np.all(np.isfinite(stacked), axis=0)
-    return np.where(finite, np.max(np.where(np.isfinite(stacked), stacked, 0.0), axis=0), np.nan)
+    return np.where(np.all(np.isfinite(stacked), axis=0), stacked.max(axis=0), np.nan)
 
 
 def combined_groups(outputs: Sequence[str]) -> dict[str, list[str]]:
@@ -204,13 +203,37 @@ def stage_owners(configs: Mapping[str, Mapping]) -> dict[str, dict[str, str]]:
     return out
 
 
-def read_benchmark_seconds(path: str | Path, column: str = "s") -> float:
-    """Seconds of one Snakemake benchmark file (the mean of its repeats): wall (``s``) or CPU
-    (``cpu_time``, the job's processes' CPU time)."""
+def benchmark_means(path: str | Path, columns: Sequence[str] = ("s",)) -> dict[str, float]:
+    """Column means of one Snakemake benchmark file (the mean of its repeats): wall seconds (``s``),
+    CPU seconds (``cpu_time``, the job's processes' CPU time), ..."""
     df = pd.read_csv(path, sep="\t")
-    if column not in df.columns or df.empty:
-        raise ValueError(f"{path}: not a Snakemake benchmark file (no '{column}' column)")
-    return float(df[column].mean())
+    missing = [c for c in columns if c not in df.columns]
+    if missing or df.empty:
+        raise ValueError(f"{path}: not a Snakemake benchmark file (no {missing or list(columns)} column)")
+    return {c: float(df[c].mean()) for c in columns}
+
+
+def read_benchmark_seconds(path: str | Path, column: str = "s") -> float:
+    """Seconds of one Snakemake benchmark file: wall (``s``) or CPU (``cpu_time``)."""
+    return benchmark_means(path, (column,))[column]
+
+
+def case_benchmark_files(case: str, configs: Mapping[str, Mapping], run_dir: str | Path = ".",
+                         owners: Mapping[str, Mapping[str, str]] | None = None) -> dict[str, Path]:
+    """{rule: benchmark file} of the jobs a case's result needs: its own and those of the shared
+    stages it reads (their files sit with the case that ran them). ``owners``: stage_owners(configs),
+    when the caller has it already."""
+    run_dir = Path(run_dir)
+    owners = (owners or stage_owners(configs))[case]
+    shared_rules = {rule for rules in STAGE_RULES.values() for rule in rules}
+    own_dir = run_dir / results_dir(configs[case]) / "benchmarks"
+    files = {path.stem: path for path in sorted(own_dir.glob("*.tsv")) if path.stem not in shared_rules}
+    for stage, rules in STAGE_RULES.items():
+        owner_dir = run_dir / results_dir(configs[owners[stage]]) / "benchmarks"
+        files.update({rule: owner_dir / f"{rule}.tsv" for rule in rules if (owner_dir / f"{rule}.tsv").exists()})
+    if not files:
+        raise ValueError(f"case '{case}': no benchmark files under {own_dir}")
+    return files
 
 
 def case_wall_seconds(case: str, configs: Mapping[str, Mapping], run_dir: str | Path = ".",
@@ -218,25 +241,11 @@ def case_wall_seconds(case: str, configs: Mapping[str, Mapping], run_dir: str | 
     """Wall time of a case [s]: its own benchmark files and those of the shared stages it reads.
 
     Returns (total, {rule: seconds}). A shared stage's rules are charged to every case that reads
-    it (their files sit with the case that ran them). ``column="cpu_time"`` sums CPU time instead,
-    which a job sharing the machine with others inflates less than its wall time.
+    it. ``column="cpu_time"`` sums CPU time instead, which a job sharing the machine with others
+    inflates less than its wall time.
     """
-    run_dir = Path(run_dir)
-    owners = stage_owners(configs)[case]
-    per_rule: dict[str, float] = {}
-    shared_rules = {rule for rules in STAGE_RULES.values() for rule in rules}
-    own_dir = run_dir / results_dir(configs[case]) / "benchmarks"
-    for path in sorted(own_dir.glob("*.tsv")):
-        if path.stem not in shared_rules:
-            per_rule[path.stem] = read_benchmark_seconds(path, column)
-    for stage, rules in STAGE_RULES.items():
-        owner_dir = run_dir / results_dir(configs[owners[stage]]) / "benchmarks"
-        for rule in rules:
-            path = owner_dir / f"{rule}.tsv"
-            if path.exists():
-                per_rule[rule] = read_benchmark_seconds(path, column)
-    if not per_rule:
-        raise ValueError(f"case '{case}': no benchmark files under {own_dir}")
+    per_rule = {rule: read_benchmark_seconds(path, column)
+                for rule, path in case_benchmark_files(case, configs, run_dir).items()}
     return float(sum(per_rule.values())), per_rule
 
 
@@ -299,12 +308,14 @@ def knob_table(cases: Sequence[tuple[str, Mapping]], configs: Mapping[str, Mappi
     overrides = dict(cases)
     rows = []
     inlets = {}
+    owners = stage_owners(configs)
     for name in names:
-        seconds, per_rule = case_wall_seconds(name, configs, run_dir)
-        cpu, _ = case_wall_seconds(name, configs, run_dir, column="cpu_time")
-        row = {"case": name, "knob": knob_label(overrides[name], overrides[reference]), "wall_s": seconds,
-               "cpu_s": cpu}
-        row.update(stage_seconds(per_rule))
+        means = {rule: benchmark_means(path, ("s", "cpu_time"))
+                 for rule, path in case_benchmark_files(name, configs, run_dir, owners).items()}
+        wall = {rule: m["s"] for rule, m in means.items()}
+        row = {"case": name, "knob": knob_label(overrides[name], overrides[reference]),
+               "wall_s": float(sum(wall.values())), "cpu_s": float(sum(m["cpu_time"] for m in means.values()))}
+        row.update(stage_seconds(wall))
         row.update({f"value.{k}": v for k, v in case_values(configs[name], run_dir).items()})
         inlets[name] = case_inlet(configs[name], run_dir)
         row["value.inflow"] = inlets[name][2] if inlets[name] else math.nan
@@ -345,7 +356,8 @@ def reported_outputs(table: pd.DataFrame, reference: str) -> list[str]:
 # ------------------------------------------------------------------------------------- output
 def plot_pareto(table: pd.DataFrame, outputs: Sequence[str], reference: str, out: str | Path,
                 title: str = "") -> None:
-    """Wall time against relative error, one panel per output; the Pareto front joined."""
+    """Wall time against relative error, one panel per output and per combined group (``table``
+    has their ``error.<group>`` columns, as write_knob_report adds them); the Pareto front joined."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -365,10 +377,7 @@ def plot_pareto(table: pd.DataFrame, outputs: Sequence[str], reference: str, out
             ax.axis("off")
             continue
         name = panels[k]
-        if name in groups:
-            err = combined_error(table, groups[name])
-        else:
-            err = table[f"error.{name}"].to_numpy(float)
+        err = table[f"error.{name}"].to_numpy(float)
         floor = 1e-6                      # the reference's 0 drawn on the log axis
         shown = np.where(np.isfinite(err), np.maximum(err, floor), np.nan)
         front = pareto_front(seconds, err)
