@@ -386,3 +386,62 @@ def test_large_trial_returns_in_one_backward_euler_step(mat):
     np.testing.assert_allclose([dv, ds], sol.x, rtol=1e-7)
     assert abs(float(dpc.yield_function(mat, p, q, rho))) <= 1e-8 * scale and region == 3
 
+
+
+def _dilating_shear_trial(mat, rho_n):
+    """A trial on the shear side at rho_n whose unfloored return dilates (dv < 0)."""
+    K, G = (float(v) for v in dpc.elastic_moduli(mat, rho_n))
+    p0 = 0.2 * float(dpc.cap_origin(mat, rho_n))
+    q_line = float(mat.cohesion(rho_n)) + p0 * math.tan(float(mat.friction_angle(rho_n)))
+    return p0 / K, 3.0 * q_line / (3.0 * G)   # ev_tr, eq_tr: trial q three times the shear line's
+
+
+@pytest.mark.parametrize("rho_n", [0.32, 0.5])
+def test_density_floor_is_continuous_where_the_return_reaches_it(mat, rho_n):
+    """A dilating return (shear side) with the floor just below its returned density is the unfloored
+    return; with the floor just above, the held return (region 4): both states agree to 1e-6 of the
+    stress (the update stays one continuous function), and the held one sits on the surface at the floor."""
+    ev_tr, eq_tr = _dilating_shear_trial(mat, rho_n)
+    free = dpc.return_map_pq(mat, ev_tr, eq_tr, rho_n)
+    assert free[3] < 0 and free[5] in (dpc.REGION_SHEAR, dpc.REGION_TRANSITION)
+    rho_free = free[2]
+    below = dpc.return_map_pq(mat, ev_tr, eq_tr, rho_n, density_floor=rho_free * (1 - 1e-10))
+    held = dpc.return_map_pq(mat, ev_tr, eq_tr, rho_n, density_floor=rho_free * (1 + 1e-10))
+    assert below == free
+    assert held[5] == dpc.REGION_FLOOR and held[2] == pytest.approx(rho_free * (1 + 1e-10), rel=1e-14)
+    scale = max(abs(free[0]), abs(free[1]))
+    np.testing.assert_allclose(held[:2], free[:2], rtol=0, atol=1e-6 * scale)
+    assert abs(float(dpc.yield_function(mat, held[0], held[1], held[2]))) <= 1e-9 * scale
+
+
+def test_density_floor_stops_shear_dilation_and_lets_tension_part(mat):
+    """Poured powder (rho 0.3) compacted isotropically onto the cap (0.3027), unloaded, sheared at
+    constant volume to the cap's top, then extended isotropically. Unfloored, the extension returns
+    on the shear side with dilation below the poured density while the powder still carries shear
+    (rho < 0.3 at q > 0, p above the apex). With the floor 0.3 the shear side holds the density at
+    0.3 (region 4, on the surface), and the density falls below 0.3 only at the apex (q = 0,
+    p = -d / tan(beta)): the powder parts in tension instead of thinning under shear."""
+    inc = [(-0.0025, 0.0)] * 20 + [(0.002, 0.0)] * 5 + [(0.0, 0.004)] * 40 + [(0.003, 0.0)] * 20
+    apex = -float(mat.cohesion(0.3)) / math.tan(float(mat.friction_angle(0.3)))
+    for floor in (0.0, 0.3):
+        stress, rho, states = np.zeros((3, 3)), 0.3, []
+        for ev, exy in inc:
+            de = np.diag([ev / 3.0] * 3)
+            de[0, 1] = de[1, 0] = exy
+            stress, rho, region = dpc.stress_update(mat, stress, de, rho, floor)
+            p, q = dpc.stress_invariants(stress)
+            states.append((rho, region, float(p), float(q)))
+        scale = float(mat.hydrostatic_yield(0.3))
+        loose = [s for s in states if s[0] < 0.3 * (1 - 1e-12)]
+        if floor == 0.0:
+            assert any(q > 1e-3 * scale and p > apex + 1e-3 * scale for _, _, p, q in loose)
+            assert dpc.REGION_FLOOR not in {s[1] for s in states}
+        else:
+            held = [s for s in states if s[1] == dpc.REGION_FLOOR]
+            assert held and all(q > 0 for _, _, _, q in held)
+            for r, _, p, q in held:
+                assert r == pytest.approx(0.3, rel=1e-12)
+                assert abs(float(dpc.yield_function(mat, p, q, r))) <= 1e-9 * scale
+            assert loose, "the extension ends in tension: the powder parts"
+            for _, _, p, q in loose:
+                assert q <= 1e-9 * scale and p == pytest.approx(apex, rel=1e-9)

@@ -393,3 +393,33 @@ def test_elastoplastic_roll_residual_has_the_newton_tangent_as_its_derivative(tm
     assert summary["steps_run"] == 3 and not summary["stopped"]
     assert check[1e-3] < 2e-3
     assert check[1e-3] < 0.1 * check[1e-1] and check[1e-2] < 0.3 * check[1e-1]   # falls with eps
+
+
+def test_freefem_density_floor_follows_the_python_reference(mat, tmp_path):
+    """The return's density floor in the plugin (dpcDensityFloor) against the Python reference
+    (density_floor of dpc.stress_update): isotropic compaction of the poured powder (rho 0.3), then
+    extension with shear, which on the shear side would dilate the powder. With the floor at 0.3
+    every stress component and the plastic density equal the reference's to 1e-4 of the largest
+    stress along the whole path, and the path passes through the cap, the shear line and the held
+    state (region 4)."""
+    rho0, floor = 0.3, 0.3
+    inc = [(-0.002, 0.0)] * 20 + [(0.002, 0.003)] * 40     # to the cap (rho 0.3007), then dilating
+    params = dpc.material_freefem_params(mat, density_floor=floor)
+    write_params_idp(tmp_path / "params.idp", params)
+    (tmp_path / "floor.edp").write_text(CP_SHEAR_EDP.format(rho0=rho0, ev=", ".join(repr(e) for e, _ in inc),
+                                                            exy=", ".join(repr(g) for _, g in inc)))
+    out = run_freefem(tmp_path / "floor.edp", tmp_path)
+    rows = [list(map(float, line.split()[1:])) for line in out.splitlines() if line.startswith("CPS")]
+    assert len(rows) == len(inc)
+    stress, rho, regions = np.zeros((3, 3)), rho0, []
+    for (ev, exy), r in zip(inc, rows):
+        assert r[1] == 0
+        de = np.diag([ev / 3.0] * 3)
+        de[0, 1] = de[1, 0] = exy
+        stress, rho, region = dpc.stress_update(mat, stress, de, rho, density_floor=floor)
+        regions.append(int(region))
+        scale = np.abs(stress).max()
+        np.testing.assert_allclose(r[2:6], [stress[0, 0], stress[1, 1], stress[2, 2], stress[0, 1]],
+                                   rtol=0, atol=1e-4 * scale)
+        assert r[6] == pytest.approx(rho, rel=1e-4) and int(r[7]) == region
+    assert {dpc.REGION_CAP, dpc.REGION_SHEAR, dpc.REGION_FLOOR} <= set(regions), regions

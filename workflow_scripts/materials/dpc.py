@@ -293,7 +293,7 @@ def transition_yield(mat: Material, p, q, rho):
     return np.hypot(np.asarray(p) - pa, np.asarray(q) - (1.0 - mat.alpha / np.cos(beta)) * qs) - mat.alpha * qs
 
 
-REGION_SHEAR, REGION_TRANSITION, REGION_CAP = 1, 2, 3
+REGION_SHEAR, REGION_TRANSITION, REGION_CAP, REGION_FLOOR = 1, 2, 3, 4   # 4: held at the density floor
 
 
 def yield_region(mat: Material, p, rho):
@@ -465,7 +465,7 @@ def _return_newton(mat: Material, ev_tr: float, eq_tr: float, rho_n: float, x):
     return converged, x, r, pinned_apex
 
 
-def return_map_pq(mat: Material, ev_tr: float, eq_tr: float, rho_n: float):
+def _return_map_unfloored(mat: Material, ev_tr: float, eq_tr: float, rho_n: float):
     """Return a trial elastic strain state onto the DPC surface (backward Euler, secant elasticity).
 
     ev_tr: trial elastic volumetric compaction (-tr eps_e) [-]; eq_tr: trial elastic equivalent shear
@@ -530,10 +530,65 @@ def return_map_pq(mat: Material, ev_tr: float, eq_tr: float, rho_n: float):
     return p, q, rho, float(x[0]), float(x[1]), int(yield_region(mat, p, rho))
 
 
+
+def _floor_return(mat: Material, ev_tr: float, eq_tr: float, rho_n: float, dv_min: float):
+    """The return held at the density floor: the plastic compaction pinned at dv_min, the rest of
+    the volumetric strain elastic, only the shear returned (q the largest value in [0, q_trial]
+    with F(p, q) <= 0, by bisection: F rises with q in every region). Where p lies beyond the apex
+    no q returns the point: the powder parts, and the apex return (:func:`_apex_return`, which
+    dilates below the floor) is the answer; at the switch p is the apex in both. Same rule as
+    freefem/plugins/dpc_return.cpp."""
+    rho = rho_n * math.exp(dv_min)
+    K, G = (float(v) for v in elastic_moduli(mat, rho))
+    p, q_tr = K * (ev_tr - dv_min), 3.0 * G * max(eq_tr, 0.0)
+    if float(yield_function(mat, p, q_tr, rho)) <= 0.0:
+        q = q_tr
+    elif float(yield_function(mat, p, 0.0, rho)) >= 0.0:
+        apex = _apex_return(mat, ev_tr, eq_tr, rho_n)
+        if apex is None:
+            raise ReturnMappingError(f"DPC apex return did not settle: ev_tr = {ev_tr:.6g}, eq_tr = {eq_tr:.6g}, "
+                                     f"rho = {rho_n:.6g}")
+        p, q, rho, dv, ds = apex
+        return p, q, rho, dv, ds, int(yield_region(mat, p, rho))
+    else:
+        lo, hi = 0.0, q_tr
+        for _ in range(100):
+            if hi - lo <= 1e-15 * q_tr:
+                break
+            mid = 0.5 * (lo + hi)
+            if float(yield_function(mat, p, mid, rho)) > 0.0:
+                hi = mid
+            else:
+                lo = mid
+        q = lo
+    return p, q, rho, dv_min, max(eq_tr, 0.0) - q / (3.0 * G), REGION_FLOOR
+
+
+def return_map_pq(mat: Material, ev_tr: float, eq_tr: float, rho_n: float, density_floor: float = 0.0):
+    """Return a trial elastic strain state onto the DPC surface (:func:`_return_map_unfloored`),
+    with an optional density floor.
+
+    density_floor > 0: shear does not dilate the plastic density below it. DECISION (the method is
+    silent; its Abaqus potential dilates on the whole shear side, where a loose packing, by
+    critical-state soil mechanics, contracts or holds its volume): a shear-side return whose dilation
+    would take rho below the floor is held there (:func:`_floor_return`, region 4), the shear
+    non-dilatant; only beyond the apex, in tension, does the powder part and loosen (the apex
+    return). Where the return reaches the floor exactly the two agree: the update stays continuous.
+    Where rho_n is already below the floor the shear may not dilate at all. Returns
+    (p, q, rho, dv, ds, region).
+    """
+    state = _return_map_unfloored(mat, ev_tr, eq_tr, rho_n)
+    if density_floor > 0.0:
+        dv_min = min(0.0, math.log(density_floor / rho_n))
+        if state[3] < dv_min:
+            return _floor_return(mat, ev_tr, eq_tr, rho_n, dv_min)
+    return state
+
+
 MAX_SUBSTEPS = 256
 
 
-def stress_update(mat: Material, stress_n, strain_increment, rho_n: float):
+def stress_update(mat: Material, stress_n, strain_increment, rho_n: float, density_floor: float = 0.0):
     """Incremental elastoplastic DPC update with substepping on failure.
 
     As :func:`stress_update_single`; if the return does not converge the increment is split into
@@ -547,7 +602,7 @@ def stress_update(mat: Material, stress_n, strain_increment, rho_n: float):
         try:
             stress, rho, region = stress_n, rho_n, 0
             for _ in range(nsub):
-                stress, rho, region = stress_update_single(mat, stress, de / nsub, rho)
+                stress, rho, region = stress_update_single(mat, stress, de / nsub, rho, density_floor)
             return stress, rho, region
         except ReturnMappingError as exc:
             last = exc
@@ -555,15 +610,16 @@ def stress_update(mat: Material, stress_n, strain_increment, rho_n: float):
     raise ReturnMappingError(f"stress update failed even with {MAX_SUBSTEPS} substeps: {last}")
 
 
-def stress_update_single(mat: Material, stress_n, strain_increment, rho_n: float):
+def stress_update_single(mat: Material, stress_n, strain_increment, rho_n: float,
+                         density_floor: float = 0.0):
     """Incremental elastoplastic DPC update of one material point.
 
     stress_n: (3, 3) Cauchy stress at the start of the increment [Pa, tension positive];
     strain_increment: (3, 3) total strain increment [-, tension positive]; rho_n: plastic relative
     density at the start. The elastic strain eps_e = C(rho_n)^-1 stress_n is advanced by the
     increment, then :func:`return_map_pq`; the deviatoric direction of the trial is kept
-    (isotropic potential in p, q). Returns (stress [Pa], rho [-], region: 0 elastic / 1 shear /
-    2 transition / 3 cap).
+    (isotropic potential in p, q); density_floor as :func:`return_map_pq`. Returns (stress [Pa],
+    rho [-], region: 0 elastic / 1 shear / 2 transition / 3 cap / 4 held at the density floor).
     """
     stress_n = np.asarray(stress_n, dtype=float)
     de = np.asarray(strain_increment, dtype=float)
@@ -575,7 +631,7 @@ def stress_update_single(mat: Material, stress_n, strain_increment, rho_n: float
     e_dev = (stress_n + p_n * eye) / (2.0 * G) + (de - np.trace(de) / 3.0 * eye)
     ev_tr = p_n / K - np.trace(de)
     eq_tr = math.sqrt(2.0 / 3.0 * float(np.sum(e_dev * e_dev)))
-    p, q, rho, dv, ds, region = return_map_pq(mat, ev_tr, eq_tr, rho_n)
+    p, q, rho, dv, ds, region = return_map_pq(mat, ev_tr, eq_tr, rho_n, density_floor)
     dev = e_dev * (q / (1.5 * eq_tr)) if eq_tr > 0 else e_dev * 0.0   # s = 2G e_e, q = 3G eq
     return dev - p * eye, rho, region
 
@@ -698,16 +754,18 @@ def closed_die_curve(mat: Material, rho, elastic: bool = True, steps_per_unit_st
 
 # ---------------------------------------------------------------------------------------------
 # FreeFEM parameters
-def material_freefem_params(mat: Material) -> dict:
+def material_freefem_params(mat: Material, density_floor: float = 0.0) -> dict:
     """FreeFEM parameter names -> numbers for freefem/common/dpc.idp and dpc_return.idp (written with
     write_params_idp).
 
-    dpcRhoMin, dpcRhoMax, dpcAlpha, dpcTrueDensity, and for each function X in
+    dpcRhoMin, dpcRhoMax, dpcAlpha, dpcTrueDensity, dpcDensityFloor (the return's density floor,
+    :func:`return_map_pq`; 0: none), and for each function X in
     Cohesion, Beta, CapR, Pb, Young, Poisson: dpcXKind (0 poly, 1 exp_poly) and dpcXC0..dpcXC3.
     """
     params = {"dpcRhoMin": float(mat.rho_min), "dpcRhoMax": float(mat.rho_max),
               "dpcAlpha": float(mat.alpha), "dpcTrueDensity": float(mat.true_density),
-              "dpcRefuseOutOfRange": int(mat.cohesion.out_of_range == "refuse")}
+              "dpcRefuseOutOfRange": int(mat.cohesion.out_of_range == "refuse"),
+              "dpcDensityFloor": float(density_floor)}
     for key, (stem, _unit) in FUNCTION_KEYS.items():
         fn: DensityFunction = getattr(mat, key)
         coeffs = list(fn.coefficients) + [0.0] * (MAX_DEGREE + 1 - len(fn.coefficients))
