@@ -31,7 +31,8 @@ from workflow_scripts.common.config import load_config, scene_path  # noqa: E402
 from workflow_scripts.common.freefem import run_freefem, write_params_idp  # noqa: E402
 from workflow_scripts.feed.inlet_field import make_feed, write_inlet_velocity  # noqa: E402
 from workflow_scripts.fem.balance import check_feed  # noqa: E402
-from workflow_scripts.fem.plane_strain import fem_parameters, material_parameters  # noqa: E402
+from workflow_scripts.fem.plane_strain import (  # noqa: E402
+    end_of_gross_slip, fem_parameters, material_parameters, neutral_angle, roll_force_torque)
 
 SCRIPT = REPO / "bench" / "dpc_roll2d.edp"
 INLET_MODES = ("velocity", "flux")
@@ -106,10 +107,27 @@ def run(out: Path, feed_velocity: float, inlet_ny: int, n_axial: int, steps: int
         "last": table.iloc[-1].to_dict() if len(table) else {},
         "stopped": stopped, "jacobian_check": check,
     }
+    summary["roll"] = roll_summary(out / "roll_profile.csv", float(cfg["fem"]["friction_roll"]), params["rollRadius"])
     summary["final_state"] = final_state(out / "vtk" / "final.vtu", float(cfg["geometry"]["rolls"]["center_z"]),
                                          float(cfg["geometry"]["rolls"]["gap"]))
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
+
+
+def roll_summary(profile_csv: Path, mu: float, radius: float) -> dict:
+    """Peak roll pressure [Pa], nip and neutral angle [deg], separating force [N/m] and torque [N]
+    per unit width of the last state, each the mean over the two rolls, with the workflow's
+    definitions (workflow_scripts.fem.plane_strain)."""
+    prof = pd.read_csv(profile_csv)
+    rows = []
+    for _side, g in prof.groupby("roll"):
+        g = g.sort_values("angle_deg")
+        force, torque = roll_force_torque(g["angle_deg"], g["pressure"], g["shear"], radius)
+        rows.append({"peak_pressure_Pa": float(g["pressure"].max()),
+                     "nip_angle_deg": end_of_gross_slip(g["angle_deg"], g["shear"], g["pressure"], mu),
+                     "neutral_angle_deg": neutral_angle(g["angle_deg"], g["shear"]),
+                     "roll_force_per_width_N_per_m": force, "roll_torque_per_width_N": torque})
+    return pd.DataFrame(rows).mean().to_dict()
 
 
 def final_state(vtu: Path, z_gap: float, gap: float) -> dict:
