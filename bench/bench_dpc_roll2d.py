@@ -32,7 +32,12 @@ from workflow_scripts.common.freefem import run_freefem, write_params_idp  # noq
 from workflow_scripts.feed.inlet_field import make_feed, write_inlet_velocity  # noqa: E402
 from workflow_scripts.fem.balance import check_feed  # noqa: E402
 from workflow_scripts.fem.plane_strain import (  # noqa: E402
-    end_of_gross_slip, fem_parameters, material_parameters, neutral_angle, roll_force_torque)
+    end_of_gross_slip,
+    fem_parameters,
+    material_parameters,
+    neutral_angle,
+    roll_force_torque,
+)
 
 SCRIPT = REPO / "bench" / "dpc_roll2d.edp"
 INLET_MODES = ("velocity", "flux")
