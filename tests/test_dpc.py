@@ -396,52 +396,68 @@ def _dilating_shear_trial(mat, rho_n):
     return p0 / K, 3.0 * q_line / (3.0 * G)   # ev_tr, eq_tr: trial q three times the shear line's
 
 
-@pytest.mark.parametrize("rho_n", [0.32, 0.5])
-def test_density_floor_is_continuous_where_the_return_reaches_it(mat, rho_n):
-    """A dilating return (shear side) with the floor just below its returned density is the unfloored
-    return; with the floor just above, the held return (region 4): both states agree to 1e-6 of the
-    stress (the update stays one continuous function), and the held one sits on the surface at the floor."""
-    ev_tr, eq_tr = _dilating_shear_trial(mat, rho_n)
-    free = dpc.return_map_pq(mat, ev_tr, eq_tr, rho_n)
-    assert free[3] < 0 and free[5] in (dpc.REGION_SHEAR, dpc.REGION_TRANSITION)
-    rho_free = free[2]
-    below = dpc.return_map_pq(mat, ev_tr, eq_tr, rho_n, density_floor=rho_free * (1 - 1e-10))
-    held = dpc.return_map_pq(mat, ev_tr, eq_tr, rho_n, density_floor=rho_free * (1 + 1e-10))
-    assert below == free
-    assert held[5] == dpc.REGION_FLOOR and held[2] == pytest.approx(rho_free * (1 + 1e-10), rel=1e-14)
-    scale = max(abs(free[0]), abs(free[1]))
-    np.testing.assert_allclose(held[:2], free[:2], rtol=0, atol=1e-6 * scale)
-    assert abs(float(dpc.yield_function(mat, held[0], held[1], held[2]))) <= 1e-9 * scale
+FLOOR, FADE = 0.3, 0.05
+
+
+def test_dilatancy_factor_is_a_c1_step_from_the_floor():
+    """0 at and below the floor, 1 from floor + fade on, 1/2 half way, and no kink at either end: the
+    central difference there is 1.5 h / fade^2 (6e-5 at h = 1e-7), 2e-6 of the peak slope 1.5 / fade,
+    where a kink would give half the one-sided slope."""
+    rho = np.array([0.2, FLOOR, FLOOR + 0.5 * FADE, FLOOR + FADE, 0.9])
+    np.testing.assert_allclose(dpc.dilatancy_factor(rho, FLOOR, FADE), [0, 0, 0.5, 1, 1], atol=1e-15)
+    h = 1e-7
+    for end in (FLOOR, FLOOR + FADE):
+        slope = (dpc.dilatancy_factor(end + h, FLOOR, FADE) - dpc.dilatancy_factor(end - h, FLOOR, FADE)) / (2 * h)
+        assert abs(float(slope)) < 1e-4 * 1.5 / FADE
+    assert dpc.dilatancy_factor(0.1) == 1.0                      # no floor: the Abaqus potential
+
+
+def test_density_floor_leaves_returns_above_the_fade_unchanged(mat):
+    """A dilating shear-side return from rho 0.5 ends far above floor + fade: with the floor it is the
+    unfloored return exactly (factor 1 along the whole iteration). From rho 0.32 the unfloored
+    return dilates; with the floor it dilates less, stays above the floor and still satisfies
+    F = 0 and the faded flow rule (the return's own residual) to its tolerance."""
+    ev_tr, eq_tr = _dilating_shear_trial(mat, 0.5)
+    free = dpc.return_map_pq(mat, ev_tr, eq_tr, 0.5)
+    assert free[3] < 0 and free[2] > FLOOR + FADE
+    assert dpc.return_map_pq(mat, ev_tr, eq_tr, 0.5, FLOOR, FADE) == free
+    ev_tr, eq_tr = _dilating_shear_trial(mat, 0.32)
+    free = dpc.return_map_pq(mat, ev_tr, eq_tr, 0.32)
+    held = dpc.return_map_pq(mat, ev_tr, eq_tr, 0.32, FLOOR, FADE)
+    assert free[3] < held[3] < 0 and held[2] > FLOOR
+    scale = float(mat.hydrostatic_yield(0.32))
+    r = dpc._return_residual(mat, held[3:5], ev_tr, eq_tr, 0.32, scale, (FLOOR, FADE))
+    assert np.abs(r).max() <= 1e-9
+    with pytest.raises(ValueError, match="floor_fade"):
+        dpc.return_map_pq(mat, ev_tr, eq_tr, 0.32, FLOOR, 0.0)
 
 
 def test_density_floor_stops_shear_dilation_and_lets_tension_part(mat):
     """Poured powder (rho 0.3) compacted isotropically onto the cap (0.3027), unloaded, sheared at
     constant volume to the cap's top, then extended isotropically. Unfloored, the extension returns
     on the shear side with dilation below the poured density while the powder still carries shear
-    (rho < 0.3 at q > 0, p above the apex). With the floor 0.3 the shear side holds the density at
-    0.3 (region 4, on the surface), and the density falls below 0.3 only at the apex (q = 0,
-    p = -d / tan(beta)): the powder parts in tension instead of thinning under shear."""
+    (rho < 0.3 at q > 0, p above the apex). With the floor 0.3 (fade 0.05) every shear-side state
+    with q > 0 stays at or above 0.3 on the surface, and the density falls below 0.3 only at the
+    apex (q = 0, p = -d / tan(beta)): the powder parts in tension instead of thinning under shear."""
     inc = [(-0.0025, 0.0)] * 20 + [(0.002, 0.0)] * 5 + [(0.0, 0.004)] * 40 + [(0.003, 0.0)] * 20
     apex = -float(mat.cohesion(0.3)) / math.tan(float(mat.friction_angle(0.3)))
-    for floor in (0.0, 0.3):
+    scale = float(mat.hydrostatic_yield(0.3))
+    for floor in (0.0, FLOOR):
         stress, rho, states = np.zeros((3, 3)), 0.3, []
         for ev, exy in inc:
             de = np.diag([ev / 3.0] * 3)
             de[0, 1] = de[1, 0] = exy
-            stress, rho, region = dpc.stress_update(mat, stress, de, rho, floor)
+            stress, rho, region = dpc.stress_update(mat, stress, de, rho, floor, FADE)
             p, q = dpc.stress_invariants(stress)
             states.append((rho, region, float(p), float(q)))
-        scale = float(mat.hydrostatic_yield(0.3))
         loose = [s for s in states if s[0] < 0.3 * (1 - 1e-12)]
         if floor == 0.0:
             assert any(q > 1e-3 * scale and p > apex + 1e-3 * scale for _, _, p, q in loose)
-            assert dpc.REGION_FLOOR not in {s[1] for s in states}
         else:
-            held = [s for s in states if s[1] == dpc.REGION_FLOOR]
-            assert held and all(q > 0 for _, _, _, q in held)
-            for r, _, p, q in held:
-                assert r == pytest.approx(0.3, rel=1e-12)
-                assert abs(float(dpc.yield_function(mat, p, q, r))) <= 1e-9 * scale
             assert loose, "the extension ends in tension: the powder parts"
             for _, _, p, q in loose:
                 assert q <= 1e-9 * scale and p == pytest.approx(apex, rel=1e-9)
+            sheared = [s for s in states if s[1] in (dpc.REGION_SHEAR, dpc.REGION_TRANSITION) and s[3] > 1e-3 * scale]
+            assert sheared
+            for r, _, p, q in sheared:
+                assert abs(float(dpc.yield_function(mat, p, q, r))) <= 1e-8 * scale

@@ -397,14 +397,14 @@ def test_elastoplastic_roll_residual_has_the_newton_tangent_as_its_derivative(tm
 
 def test_freefem_density_floor_follows_the_python_reference(mat, tmp_path):
     """The return's density floor in the plugin (dpcDensityFloor) against the Python reference
-    (density_floor of dpc.stress_update): isotropic compaction of the poured powder (rho 0.3), then
-    extension with shear, which on the shear side would dilate the powder. With the floor at 0.3
-    every stress component and the plastic density equal the reference's to 1e-4 of the largest
-    stress along the whole path, and the path passes through the cap, the shear line and the held
-    state (region 4)."""
-    rho0, floor = 0.3, 0.3
+    (density_floor, floor_fade of dpc.stress_update): isotropic compaction of the poured powder
+    (rho 0.3), then extension with shear, which on the shear side would dilate the powder. With the
+    floor at 0.3 (fade 0.05) every stress component and the plastic density equal the reference's
+    to 1e-4 of the largest stress along the whole path, which passes through the cap and the
+    shear line, where the faded dilatancy keeps the density above the floor."""
+    rho0, floor, fade = 0.3, 0.3, 0.05
     inc = [(-0.002, 0.0)] * 20 + [(0.002, 0.003)] * 40     # to the cap (rho 0.3007), then dilating
-    params = dpc.material_freefem_params(mat, density_floor=floor)
+    params = dpc.material_freefem_params(mat, density_floor=floor, floor_fade=fade)
     write_params_idp(tmp_path / "params.idp", params)
     (tmp_path / "floor.edp").write_text(CP_SHEAR_EDP.format(rho0=rho0, ev=", ".join(repr(e) for e, _ in inc),
                                                             exy=", ".join(repr(g) for _, g in inc)))
@@ -416,10 +416,10 @@ def test_freefem_density_floor_follows_the_python_reference(mat, tmp_path):
         assert r[1] == 0
         de = np.diag([ev / 3.0] * 3)
         de[0, 1] = de[1, 0] = exy
-        stress, rho, region = dpc.stress_update(mat, stress, de, rho, density_floor=floor)
+        stress, rho, region = dpc.stress_update(mat, stress, de, rho, density_floor=floor, floor_fade=fade)
         regions.append(int(region))
         scale = np.abs(stress).max()
         np.testing.assert_allclose(r[2:6], [stress[0, 0], stress[1, 1], stress[2, 2], stress[0, 1]],
                                    rtol=0, atol=1e-4 * scale)
         assert r[6] == pytest.approx(rho, rel=1e-4) and int(r[7]) == region
-    assert {dpc.REGION_CAP, dpc.REGION_SHEAR, dpc.REGION_FLOOR} <= set(regions), regions
+    assert {dpc.REGION_CAP, dpc.REGION_SHEAR} <= set(regions), regions

@@ -24,7 +24,7 @@
 //   M = [rhoMin, rhoMax, alpha, refuseOutOfRange, returnTol, returnMaxIter, maxSubsteps,
 //        apexMaxIter, apexPinned, then for cohesion, friction angle, cap eccentricity, p_b,
 //        Young's modulus, Poisson's ratio: kind (0 poly, 1 exp_poly), c0, c1, c2, c3,
-//        densityFloor]  (40 values; densityFloor 0: no floor, see floorReturn);
+//        densityFloor, floorFade]  (41 values; densityFloor 0: no floor, see dilatancy());
 //       refuseOutOfRange: 0 clamp, 1 refuse, 2 clamp but keep p_b and d hardening above rhoMax
 //       (a development option of bench/dpc_roll2d.edp)
 //   long dpcStressTangent(real[int,int] &S, real[int] &M, real[int,int] &T)
@@ -37,11 +37,11 @@
 
 namespace {
 
-const int nHeader = 9, nFunctions = 6, nMaterial = nHeader + 5 * nFunctions + 1;
+const int nHeader = 9, nFunctions = 6, nMaterial = nHeader + 5 * nFunctions + 2;
 long clampCount = 0;
 
 struct Material {
-  double rhoMin, rhoMax, alpha, tol, floor;
+  double rhoMin, rhoMax, alpha, tol, floor, fade;
   int refuse, maxIter, maxSub, apexIter, apexPinned;
   int kind[nFunctions];
   double c[nFunctions][4];
@@ -50,7 +50,7 @@ struct Material {
 struct Params { double d, beta, tb, R, pb, pa, qs, c, K, G; };
 
 Material readMaterial(const KN<double> &m) {
-  if (m.N() != nMaterial) ExecError("dpc_return: the material vector must have 40 values");
+  if (m.N() != nMaterial) ExecError("dpc_return: the material vector must have 41 values");
   Material mat;
   mat.rhoMin = m[0]; mat.rhoMax = m[1]; mat.alpha = m[2]; mat.refuse = int(m[3]);
   mat.tol = m[4]; mat.maxIter = int(m[5]); mat.maxSub = int(m[6]); mat.apexIter = int(m[7]);
@@ -59,7 +59,8 @@ Material readMaterial(const KN<double> &m) {
     mat.kind[f] = int(m[nHeader + 5 * f]);
     for (int k = 0; k < 4; ++k) mat.c[f][k] = m[nHeader + 5 * f + 1 + k];
   }
-  mat.floor = m[nHeader + 5 * nFunctions];
+  mat.floor = m[nHeader + 5 * nFunctions]; mat.fade = m[nHeader + 5 * nFunctions + 1];
+  if (mat.floor > 0.0 && !(mat.fade > 0.0)) ExecError("dpc_return: dpcFloorFade must be > 0 with a density floor");
   return mat;
 }
 
@@ -114,10 +115,18 @@ double yieldF(const Material &m, const Params &P, double p, double q) {
   return (q - p * P.tb - P.d) * std::cos(P.beta);
 }
 
-// unit flow direction (dpc.py flow_direction)
-void flow(const Params &P, double p, double q, double &nv, double &nq) {
+// the shear side's dilatancy factor at density rho (dpc.py dilatancy_factor): 1 without a floor,
+// else the smoothstep from 0 at the floor to 1 at floor + fade
+double dilatancy(const Material &m, double rho) {
+  if (m.floor <= 0.0) return 1.0;
+  double s = std::min(std::max((rho - m.floor) / m.fade, 0.0), 1.0);
+  return s * s * (3.0 - 2.0 * s);
+}
+
+// unit flow direction (dpc.py flow_direction) at density rho
+void flow(const Material &m, const Params &P, double rho, double p, double q, double &nv, double &nq) {
   if (p >= P.pa) { nv = p - P.pa; nq = (P.R / P.c) * (P.R / P.c) * q; }
-  else { nv = -(P.pa - p) * P.tb * P.tb; nq = q / (P.c * P.c); }
+  else { nv = -(P.pa - p) * P.tb * P.tb * dilatancy(m, rho); nq = q / (P.c * P.c); }
   double n = std::hypot(nv, nq);
   if (n > 0) { nv /= n; nq /= n; } else { nv = 1.0; nq = 0.0; }
 }
@@ -137,7 +146,7 @@ void residual(const Material &m, double dv, double ds, double evtr, double eqtr,
               double r[2]) {
   Point s = returnState(m, dv, ds, evtr, eqtr, rhon);
   double nv, nq;
-  flow(s.P, s.p, s.q, nv, nq);
+  flow(m, s.P, s.rho, s.p, s.q, nv, nq);
   r[0] = yieldF(m, s.P, s.p, s.q) / scale;
   r[1] = dv * nq - ds * nv;
 }
@@ -172,7 +181,7 @@ bool newtonReturn(const Material &m, const Params &P0, double evtr, double eqtr,
   double K = P0.K, G = P0.G, scale = P0.pb;
   double dsmax = std::max(eqtr, 0.0), dvmax = evtr + P0.d / (P0.tb * K);
   double ptr = K * evtr, qtr = 3.0 * G * eqtr, nv, nq;
-  flow(P0, ptr, qtr, nv, nq);
+  flow(m, P0, rhon, ptr, qtr, nv, nq);
   double stiff = K * nv * nv + 3.0 * G * nq * nq;
   double rp[2], rt[2];
   residual(m, x0, x1, evtr, eqtr, rhon, scale, r);
@@ -211,53 +220,8 @@ bool newtonReturn(const Material &m, const Params &P0, double evtr, double eqtr,
   return converged;
 }
 
-// the return held at the density floor (dpc.py _floor_return): the plastic compaction is pinned at
-// dvMin (rho = floor, or rho_n where rho_n is below it), the volumetric strain left is elastic, and
-// only the shear returns: q is the largest q in [0, q_trial] with F(p, q) <= 0 (bisection: F rises
-// with q in every region). Where p lies beyond the apex no q returns the point: the powder parts,
-// and the apex return (which dilates below the floor) is the answer; at the switch p is the apex
-// in both, so the update stays continuous. iterations -1 if that apex return fails.
-Result floorReturn(const Material &m, double evtr, double eqtr, double rhon, double dvMin) {
-  double rho = rhon * std::exp(dvMin);
-  Params P = params(m, rho);
-  double p = P.K * (evtr - dvMin), qtr = 3.0 * P.G * std::max(eqtr, 0.0), q;
-  if (yieldF(m, P, p, qtr) <= 0.0) q = qtr;
-  else if (yieldF(m, P, p, 0.0) >= 0.0) {
-    Result apex;
-    if (!apexReturn(m, evtr, eqtr, rhon, apex)) apex.iterations = -1;
-    return apex;
-  } else {
-    double lo = 0.0, hi = qtr;
-    for (int b = 0; b < 100 && hi - lo > 1e-15 * qtr; ++b) {
-      double mid = 0.5 * (lo + hi);
-      (yieldF(m, P, p, mid) > 0.0 ? hi : lo) = mid;
-    }
-    q = lo;
-  }
-  return {p, q, rho, dvMin, std::max(eqtr, 0.0) - q / (3.0 * P.G), 4, 0};
-}
-
-Result returnUnfloored(const Material &m, double evtr, double eqtr, double rhon);
-
-// backward-Euler return (dpc.py return_map_pq) with the density floor: a converged return that
-// would dilate the plastic density below m.floor on the shear side is replaced by floorReturn
-// (region 4; beyond the apex the powder still parts). The two
-// agree where the return reaches the floor exactly, so the update stays continuous.
+// backward-Euler return (dpc.py return_map_pq); iterations -1 if not converged
 Result returnPQ(const Material &m, double evtr, double eqtr, double rhon) {
-  Result r = returnUnfloored(m, evtr, eqtr, rhon);
-  if (m.floor > 0.0 && r.iterations >= 0) {
-    double dvMin = std::min(0.0, std::log(m.floor / rhon));
-    if (r.dv < dvMin) {
-      int it = r.iterations;
-      r = floorReturn(m, evtr, eqtr, rhon, dvMin);
-      if (r.iterations >= 0) r.iterations = it;
-    }
-  }
-  return r;
-}
-
-// backward-Euler return without the floor; iterations -1 if not converged
-Result returnUnfloored(const Material &m, double evtr, double eqtr, double rhon) {
   Params P0 = params(m, rhon);
   double ptr = P0.K * evtr, qtr = 3.0 * P0.G * eqtr;
   double f0 = yieldF(m, P0, ptr, qtr);
@@ -265,7 +229,7 @@ Result returnUnfloored(const Material &m, double evtr, double eqtr, double rhon)
   double K = P0.K, G = P0.G;
   double dsmax = std::max(eqtr, 0.0), dvmax = evtr + P0.d / (P0.tb * K);
   double nv, nq;
-  flow(P0, ptr, qtr, nv, nq);
+  flow(m, P0, rhon, ptr, qtr, nv, nq);
   double stiff = K * nv * nv + 3.0 * G * nq * nq, lam = f0 / stiff;
   double x0 = std::min(lam * nv, 0.5 * dvmax), x1 = std::min(std::max(lam * nq, 0.0), dsmax);
   double r[2];

@@ -293,7 +293,7 @@ def transition_yield(mat: Material, p, q, rho):
     return np.hypot(np.asarray(p) - pa, np.asarray(q) - (1.0 - mat.alpha / np.cos(beta)) * qs) - mat.alpha * qs
 
 
-REGION_SHEAR, REGION_TRANSITION, REGION_CAP, REGION_FLOOR = 1, 2, 3, 4   # 4: held at the density floor
+REGION_SHEAR, REGION_TRANSITION, REGION_CAP = 1, 2, 3
 
 
 def yield_region(mat: Material, p, rho):
@@ -326,19 +326,39 @@ def yield_function(mat: Material, p, q, rho):
     return np.where(region == REGION_CAP, f_c, np.where(region == REGION_TRANSITION, f_t, f_s))
 
 
-def flow_direction(mat: Material, p, q, rho):
+def dilatancy_factor(rho, density_floor: float = 0.0, floor_fade: float = 0.0):
+    """Factor [-] on the shear side's dilatancy: 1 without a floor (density_floor <= 0), else the
+    smoothstep s^2 (3 - 2 s), s = (rho - density_floor) / floor_fade clipped to [0, 1]: none at
+    the floor, full from floor + fade on.
+
+    DECISION (the method is silent; the Abaqus potential dilates on the whole shear side, so the
+    loose feed, sheared next to the rolls, thins out far below its poured density, which a loose
+    packing does not do: by critical-state soil mechanics it holds its volume or contracts): with a
+    floor, the shear side's dilatancy fades out towards it, so shear never loosens the powder below
+    the floor; only tension beyond the apex parts it. Smooth (C1 in rho) so the return and the
+    Newton iteration over the FE problem stay smooth; a hard floor (held state plus a switch) made
+    that iteration cycle.
+    """
+    if density_floor <= 0.0:
+        return 1.0
+    s = np.clip((np.asarray(rho, dtype=float) - density_floor) / floor_fade, 0.0, 1.0)
+    return s * s * (3.0 - 2.0 * s)
+
+
+def flow_direction(mat: Material, p, q, rho, dilatancy=1.0):
     """Unit plastic flow direction (n_v, n_q) in the (p, q) plane [-].
 
     n_v: volumetric compaction rate (> 0 densifies), n_q: equivalent shear strain rate. Cap:
     associated, grad F_c ∝ (p - p_a, (R/c)^2 q). Shear line and transition: Abaqus elliptical
     potential G_s = sqrt(((p_a - p) tan beta)^2 + (q/c)^2), grad ∝ (-(p_a - p) tan^2 beta, q / c^2):
-    dilatant below p_a, purely deviatoric at p_a, continuous with the cap there.
+    dilatant below p_a, purely deviatoric at p_a, continuous with the cap there. ``dilatancy``
+    (:func:`dilatancy_factor`) scales the shear side's n_v before normalising.
     """
     d, beta, tb, R, pb, pa, qs, c = _params(mat, rho)
     p = np.asarray(p, dtype=float)
     q = np.asarray(q, dtype=float)
     cap = p >= pa
-    n_v = np.where(cap, p - pa, -(pa - p) * tb * tb)
+    n_v = np.where(cap, p - pa, -(pa - p) * tb * tb * dilatancy)
     n_q = np.where(cap, (R / c) ** 2 * q, q / c ** 2)
     norm = np.hypot(n_v, n_q)
     # At the hydrostatic points (q = 0, p = p_a) the direction is hydrostatic compaction.
@@ -379,10 +399,10 @@ def _return_state(mat, x, ev_tr, eq_tr, rho_n):
     return K * (ev_tr - dv), 3.0 * G * (eq_tr - ds), rho
 
 
-def _return_residual(mat, x, ev_tr, eq_tr, rho_n, scale):
+def _return_residual(mat, x, ev_tr, eq_tr, rho_n, scale, floor=(0.0, 0.0)):
     p, q, rho = _return_state(mat, x, ev_tr, eq_tr, rho_n)
     f = float(yield_function(mat, p, q, rho))
-    n_v, n_q = flow_direction(mat, p, q, rho)
+    n_v, n_q = flow_direction(mat, p, q, rho, dilatancy_factor(rho, *floor))
     # the plastic strain increment (dv, ds) must be parallel to the flow direction
     return np.array([f / scale, float(x[0] * n_q - x[1] * n_v)])
 
@@ -417,7 +437,7 @@ def _apex_return(mat, ev_tr, eq_tr, rho_n):
     return None
 
 
-def _return_newton(mat: Material, ev_tr: float, eq_tr: float, rho_n: float, x):
+def _return_newton(mat: Material, ev_tr: float, eq_tr: float, rho_n: float, x, floor=(0.0, 0.0)):
     """Newton iteration of the return (:func:`return_map_pq`) from the guess x = (dv, ds): a
     finite-difference Jacobian, backtracking, the bounds q >= 0 and p >= the apex.
     Returns (converged, x, residual, pinned_apex): pinned_apex when it stopped with q pinned at 0
@@ -428,10 +448,10 @@ def _return_newton(mat: Material, ev_tr: float, eq_tr: float, rho_n: float, x):
     # bounds: q >= 0 (ds <= eq_tr) and p >= the shear-line apex -d / tan(beta) (dv <= dv_max)
     ds_max = max(eq_tr, 0.0)
     dv_max = ev_tr + float(mat.cohesion(rho_n)) / (math.tan(float(mat.friction_angle(rho_n))) * K)
-    n_v, n_q = (float(v) for v in flow_direction(mat, p_tr, q_tr, rho_n))
+    n_v, n_q = (float(v) for v in flow_direction(mat, p_tr, q_tr, rho_n, dilatancy_factor(rho_n, *floor)))
     stiff = K * n_v * n_v + 3.0 * G * n_q * n_q
     x = np.array(x, dtype=float)
-    r = _return_residual(mat, x, ev_tr, eq_tr, rho_n, scale)
+    r = _return_residual(mat, x, ev_tr, eq_tr, rho_n, scale, floor)
     h_min = 1e-7 * scale / max(K, G)
     pinned = 0                      # consecutive iterations with q pinned at 0
     tensile = dv_max < 0.0          # the trial pressure is below the apex -d / tan(beta)
@@ -445,7 +465,7 @@ def _return_newton(mat: Material, ev_tr: float, eq_tr: float, rho_n: float, x):
         for j in range(2):
             h = max(1e-7 * abs(x[j]), h_min, 1e-14)
             xp = x.copy(); xp[j] += h
-            J[:, j] = (_return_residual(mat, xp, ev_tr, eq_tr, rho_n, scale) - r) / h
+            J[:, j] = (_return_residual(mat, xp, ev_tr, eq_tr, rho_n, scale, floor) - r) / h
         try:
             dx = np.linalg.solve(J, -r)
         except np.linalg.LinAlgError:
@@ -455,7 +475,7 @@ def _return_newton(mat: Material, ev_tr: float, eq_tr: float, rho_n: float, x):
             xt = x + step * dx
             xt[0] = min(xt[0], dv_max)               # p above the apex
             xt[1] = min(max(xt[1], 0.0), ds_max)     # ds >= 0 and q >= 0
-            rt = _return_residual(mat, xt, ev_tr, eq_tr, rho_n, scale)
+            rt = _return_residual(mat, xt, ev_tr, eq_tr, rho_n, scale, floor)
             if np.linalg.norm(rt) < (1.0 - 1e-4 * step) * norm0 or step < 1e-6:
                 break
             step *= 0.5
@@ -465,7 +485,8 @@ def _return_newton(mat: Material, ev_tr: float, eq_tr: float, rho_n: float, x):
     return converged, x, r, pinned_apex
 
 
-def _return_map_unfloored(mat: Material, ev_tr: float, eq_tr: float, rho_n: float):
+def return_map_pq(mat: Material, ev_tr: float, eq_tr: float, rho_n: float, density_floor: float = 0.0,
+                  floor_fade: float = 0.0):
     """Return a trial elastic strain state onto the DPC surface (backward Euler, secant elasticity).
 
     ev_tr: trial elastic volumetric compaction (-tr eps_e) [-]; eq_tr: trial elastic equivalent shear
@@ -479,9 +500,13 @@ def _return_map_unfloored(mat: Material, ev_tr: float, eq_tr: float, rho_n: floa
     equations are solved by continuation: the trial scaled by lambda from the yield point to 1 in
     4, then 16, then 64 levels, each solve starting from the previous solution. The result is the
     same backward-Euler state, so the update stays one smooth function of the increment (a Newton
-    iteration over the FE problem needs that; substepping changes the answer).
+    iteration over the FE problem needs that; substepping changes the answer). density_floor > 0:
+    the shear side's dilatancy fades out towards it over floor_fade (:func:`dilatancy_factor`).
     Returns (p, q, rho, dv, ds, region) with region 0 when the trial state is elastic.
     """
+    floor = (density_floor, floor_fade)
+    if density_floor > 0.0 and not floor_fade > 0.0:
+        raise ValueError(f"floor_fade = {floor_fade}: must be > 0 with a density floor ({density_floor})")
     p_tr, q_tr, _ = _return_state(mat, (0.0, 0.0), ev_tr, eq_tr, rho_n)
     f0 = float(yield_function(mat, p_tr, q_tr, rho_n))
     if f0 <= 0.0:
@@ -490,10 +515,10 @@ def _return_map_unfloored(mat: Material, ev_tr: float, eq_tr: float, rho_n: floa
     ds_max = max(eq_tr, 0.0)
     dv_max = ev_tr + float(mat.cohesion(rho_n)) / (math.tan(float(mat.friction_angle(rho_n))) * K)
     # Initial guess: linearised consistency along the trial flow direction (no hardening).
-    n_v, n_q = (float(v) for v in flow_direction(mat, p_tr, q_tr, rho_n))
+    n_v, n_q = (float(v) for v in flow_direction(mat, p_tr, q_tr, rho_n, dilatancy_factor(rho_n, *floor)))
     lam = f0 / (K * n_v * n_v + 3.0 * G * n_q * n_q)
     x0 = (min(lam * n_v, 0.5 * dv_max), min(max(lam * n_q, 0.0), ds_max))
-    converged, x, r, pinned_apex = _return_newton(mat, ev_tr, eq_tr, rho_n, x0)
+    converged, x, r, pinned_apex = _return_newton(mat, ev_tr, eq_tr, rho_n, x0, floor)
     if pinned_apex:                                  # q pinned at 0 on a tensile trial: the apex
         apex = _apex_return(mat, ev_tr, eq_tr, rho_n)
         if apex is not None:
@@ -513,7 +538,7 @@ def _return_map_unfloored(mat: Material, ev_tr: float, eq_tr: float, rho_n: floa
             y, ok = np.zeros(2), True
             for k in range(1, levels + 1):
                 lam_k = lo + (1.0 - lo) * k / levels
-                ok, y, r, _ = _return_newton(mat, lam_k * ev_tr, lam_k * eq_tr, rho_n, y)
+                ok, y, r, _ = _return_newton(mat, lam_k * ev_tr, lam_k * eq_tr, rho_n, y, floor)
                 if not ok:
                     break
             if ok:
@@ -530,65 +555,11 @@ def _return_map_unfloored(mat: Material, ev_tr: float, eq_tr: float, rho_n: floa
     return p, q, rho, float(x[0]), float(x[1]), int(yield_region(mat, p, rho))
 
 
-
-def _floor_return(mat: Material, ev_tr: float, eq_tr: float, rho_n: float, dv_min: float):
-    """The return held at the density floor: the plastic compaction pinned at dv_min, the rest of
-    the volumetric strain elastic, only the shear returned (q the largest value in [0, q_trial]
-    with F(p, q) <= 0, by bisection: F rises with q in every region). Where p lies beyond the apex
-    no q returns the point: the powder parts, and the apex return (:func:`_apex_return`, which
-    dilates below the floor) is the answer; at the switch p is the apex in both. Same rule as
-    freefem/plugins/dpc_return.cpp."""
-    rho = rho_n * math.exp(dv_min)
-    K, G = (float(v) for v in elastic_moduli(mat, rho))
-    p, q_tr = K * (ev_tr - dv_min), 3.0 * G * max(eq_tr, 0.0)
-    if float(yield_function(mat, p, q_tr, rho)) <= 0.0:
-        q = q_tr
-    elif float(yield_function(mat, p, 0.0, rho)) >= 0.0:
-        apex = _apex_return(mat, ev_tr, eq_tr, rho_n)
-        if apex is None:
-            raise ReturnMappingError(f"DPC apex return did not settle: ev_tr = {ev_tr:.6g}, eq_tr = {eq_tr:.6g}, "
-                                     f"rho = {rho_n:.6g}")
-        p, q, rho, dv, ds = apex
-        return p, q, rho, dv, ds, int(yield_region(mat, p, rho))
-    else:
-        lo, hi = 0.0, q_tr
-        for _ in range(100):
-            if hi - lo <= 1e-15 * q_tr:
-                break
-            mid = 0.5 * (lo + hi)
-            if float(yield_function(mat, p, mid, rho)) > 0.0:
-                hi = mid
-            else:
-                lo = mid
-        q = lo
-    return p, q, rho, dv_min, max(eq_tr, 0.0) - q / (3.0 * G), REGION_FLOOR
-
-
-def return_map_pq(mat: Material, ev_tr: float, eq_tr: float, rho_n: float, density_floor: float = 0.0):
-    """Return a trial elastic strain state onto the DPC surface (:func:`_return_map_unfloored`),
-    with an optional density floor.
-
-    density_floor > 0: shear does not dilate the plastic density below it. DECISION (the method is
-    silent; its Abaqus potential dilates on the whole shear side, where a loose packing, by
-    critical-state soil mechanics, contracts or holds its volume): a shear-side return whose dilation
-    would take rho below the floor is held there (:func:`_floor_return`, region 4), the shear
-    non-dilatant; only beyond the apex, in tension, does the powder part and loosen (the apex
-    return). Where the return reaches the floor exactly the two agree: the update stays continuous.
-    Where rho_n is already below the floor the shear may not dilate at all. Returns
-    (p, q, rho, dv, ds, region).
-    """
-    state = _return_map_unfloored(mat, ev_tr, eq_tr, rho_n)
-    if density_floor > 0.0:
-        dv_min = min(0.0, math.log(density_floor / rho_n))
-        if state[3] < dv_min:
-            return _floor_return(mat, ev_tr, eq_tr, rho_n, dv_min)
-    return state
-
-
 MAX_SUBSTEPS = 256
 
 
-def stress_update(mat: Material, stress_n, strain_increment, rho_n: float, density_floor: float = 0.0):
+def stress_update(mat: Material, stress_n, strain_increment, rho_n: float, density_floor: float = 0.0,
+                  floor_fade: float = 0.0):
     """Incremental elastoplastic DPC update with substepping on failure.
 
     As :func:`stress_update_single`; if the return does not converge the increment is split into
@@ -602,7 +573,7 @@ def stress_update(mat: Material, stress_n, strain_increment, rho_n: float, densi
         try:
             stress, rho, region = stress_n, rho_n, 0
             for _ in range(nsub):
-                stress, rho, region = stress_update_single(mat, stress, de / nsub, rho, density_floor)
+                stress, rho, region = stress_update_single(mat, stress, de / nsub, rho, density_floor, floor_fade)
             return stress, rho, region
         except ReturnMappingError as exc:
             last = exc
@@ -611,15 +582,15 @@ def stress_update(mat: Material, stress_n, strain_increment, rho_n: float, densi
 
 
 def stress_update_single(mat: Material, stress_n, strain_increment, rho_n: float,
-                         density_floor: float = 0.0):
+                         density_floor: float = 0.0, floor_fade: float = 0.0):
     """Incremental elastoplastic DPC update of one material point.
 
     stress_n: (3, 3) Cauchy stress at the start of the increment [Pa, tension positive];
     strain_increment: (3, 3) total strain increment [-, tension positive]; rho_n: plastic relative
     density at the start. The elastic strain eps_e = C(rho_n)^-1 stress_n is advanced by the
     increment, then :func:`return_map_pq`; the deviatoric direction of the trial is kept
-    (isotropic potential in p, q); density_floor as :func:`return_map_pq`. Returns (stress [Pa],
-    rho [-], region: 0 elastic / 1 shear / 2 transition / 3 cap / 4 held at the density floor).
+    (isotropic potential in p, q); density_floor, floor_fade as :func:`return_map_pq`. Returns
+    (stress [Pa], rho [-], region: 0 elastic / 1 shear / 2 transition / 3 cap).
     """
     stress_n = np.asarray(stress_n, dtype=float)
     de = np.asarray(strain_increment, dtype=float)
@@ -631,7 +602,7 @@ def stress_update_single(mat: Material, stress_n, strain_increment, rho_n: float
     e_dev = (stress_n + p_n * eye) / (2.0 * G) + (de - np.trace(de) / 3.0 * eye)
     ev_tr = p_n / K - np.trace(de)
     eq_tr = math.sqrt(2.0 / 3.0 * float(np.sum(e_dev * e_dev)))
-    p, q, rho, dv, ds, region = return_map_pq(mat, ev_tr, eq_tr, rho_n, density_floor)
+    p, q, rho, dv, ds, region = return_map_pq(mat, ev_tr, eq_tr, rho_n, density_floor, floor_fade)
     dev = e_dev * (q / (1.5 * eq_tr)) if eq_tr > 0 else e_dev * 0.0   # s = 2G e_e, q = 3G eq
     return dev - p * eye, rho, region
 
@@ -754,18 +725,18 @@ def closed_die_curve(mat: Material, rho, elastic: bool = True, steps_per_unit_st
 
 # ---------------------------------------------------------------------------------------------
 # FreeFEM parameters
-def material_freefem_params(mat: Material, density_floor: float = 0.0) -> dict:
+def material_freefem_params(mat: Material, density_floor: float = 0.0, floor_fade: float = 0.0) -> dict:
     """FreeFEM parameter names -> numbers for freefem/common/dpc.idp and dpc_return.idp (written with
     write_params_idp).
 
-    dpcRhoMin, dpcRhoMax, dpcAlpha, dpcTrueDensity, dpcDensityFloor (the return's density floor,
-    :func:`return_map_pq`; 0: none), and for each function X in
+    dpcRhoMin, dpcRhoMax, dpcAlpha, dpcTrueDensity, dpcDensityFloor, dpcFloorFade (the return's
+    density floor, :func:`dilatancy_factor`; 0: none), and for each function X in
     Cohesion, Beta, CapR, Pb, Young, Poisson: dpcXKind (0 poly, 1 exp_poly) and dpcXC0..dpcXC3.
     """
     params = {"dpcRhoMin": float(mat.rho_min), "dpcRhoMax": float(mat.rho_max),
               "dpcAlpha": float(mat.alpha), "dpcTrueDensity": float(mat.true_density),
               "dpcRefuseOutOfRange": int(mat.cohesion.out_of_range == "refuse"),
-              "dpcDensityFloor": float(density_floor)}
+              "dpcDensityFloor": float(density_floor), "dpcFloorFade": float(floor_fade)}
     for key, (stem, _unit) in FUNCTION_KEYS.items():
         fn: DensityFunction = getattr(mat, key)
         coeffs = list(fn.coefficients) + [0.0] * (MAX_DEGREE + 1 - len(fn.coefficients))
