@@ -3,7 +3,7 @@
 Runs the pseudo-time case on the uniform-feed scene and writes one row per step (Newton
 iterations, last relative update, mass in and out, gap density and pressure, largest plastic
 density, plastic cells, largest density rate, seconds, cells whose update needed substeps, cells
-held at the density floor, smallest plastic density, feed pressure) to ``steps.csv`` and the run's summary to
+whose dilatancy the density floor reduces, smallest plastic density, feed pressure) to ``steps.csv`` and the run's summary to
 ``summary.json`` in --out. Not a workflow stage; docs/development.md has what it measured.
 
     python bench/bench_dpc_roll2d.py --out results/bench/dpc_roll2d
@@ -43,7 +43,7 @@ SCRIPT = REPO / "bench" / "dpc_roll2d.edp"
 INLET_MODES = ("velocity", "flux")
 STEP_COLUMNS = ["step", "newton_iterations", "relative_update", "mass_in", "mass_out", "gap_density",
                 "gap_pressure", "plastic_density_max", "plastic_cells", "density_rate_max", "seconds",
-                "substepped_cells", "floor_cells", "plastic_density_min", "feed_pressure"]
+                "substepped_cells", "faded_cells", "plastic_density_min", "feed_pressure"]
 
 
 def between_rolls_inlet(cfg, angle_deg: float) -> dict:
@@ -63,7 +63,7 @@ def run(out: Path, feed_velocity: float, inlet_ny: int, n_axial: int, steps: int
         slip_regularization: float, vtk_every: int, harden_above: bool = False,
         roll_friction: float | None = None, friction_arc_deg: float = 0.0, inlet_angle_deg: float = 0.0,
         outlet: str = "traction_free", density_floor: float = 0.0, inlet_pressure: float = 0.0,
-        inlet_mode: str = "velocity") -> dict:
+        inlet_mode: str = "velocity", floor_fade: float = 0.05) -> dict:
     cfg = load_config(scene_path("uniform-feed"), {
         "feed": {"uniform_velocity": feed_velocity},
         "fem": {"mesh": {"inlet_ny": inlet_ny, "n_axial": n_axial},
@@ -88,6 +88,7 @@ def run(out: Path, feed_velocity: float, inlet_ny: int, n_axial: int, steps: int
     params.update(material_parameters(cfg))
     # the return's density floor: a number, or negative for the inlet (poured) density
     params["dpcDensityFloor"] = params["rhoInlet"] if density_floor < 0 else density_floor
+    params["dpcFloorFade"] = floor_fade
     params.update({"nSpinupMax": steps, "rhoInitialGap": prefill, "vtkEvery": vtk_every,
                    "dpcRollCfl": cfl, "dpcRollNewtonTol": newton_tol,
                    "dpcRollJacobianElastic": jacobian_elastic,
@@ -105,7 +106,7 @@ def run(out: Path, feed_velocity: float, inlet_ny: int, n_axial: int, steps: int
         "feed_velocity": feed_velocity, "mesh": [inlet_ny, n_axial], "cfl": cfl, "prefill": prefill,
         "harden_above_range": bool(harden_above), "roll_friction": float(cfg["fem"]["friction_roll"]),
         "friction_arc_deg": friction_arc_deg, "inlet_angle_deg": inlet_angle_deg, **inlet_face, "outlet": outlet,
-        "density_floor": params["dpcDensityFloor"], "inlet_pressure": inlet_pressure, "inlet_mode": inlet_mode,
+        "density_floor": params["dpcDensityFloor"], "floor_fade": floor_fade, "inlet_pressure": inlet_pressure, "inlet_mode": inlet_mode,
         "gap_density_balance": float(balance["gap_density_required"]),
         "steps_run": int(len(table)), "steps_requested": steps,
         "steps_newton_converged": int((table["relative_update"] < newton_tol).sum()),
@@ -181,7 +182,9 @@ def main(argv=None) -> int:
     ap.add_argument("--outlet", choices=("traction_free", "roll_speed"), default="traction_free",
                     help="outlet at the narrowest gap: traction-free, or the axial velocity at the roll speed")
     ap.add_argument("--density-floor", type=float, default=0.0,
-                    help="the return's density floor (0: none; negative: the inlet density)")
+                    help="the density below which shear does not dilate the powder (0: none; negative: the inlet density)")
+    ap.add_argument("--floor-fade", type=float, default=0.05,
+                    help="the shear side's dilatancy fades in from the floor over this density range")
     ap.add_argument("--inlet-pressure", type=float, default=0.0,
                     help="isotropic feed pressure of the inflowing powder and the initial state [Pa]")
     ap.add_argument("--inlet", choices=INLET_MODES, default="velocity",
@@ -191,7 +194,7 @@ def main(argv=None) -> int:
     s = run(a.out, a.feed_velocity, a.mesh[0], a.mesh[1], a.steps, a.cfl, a.prefill, a.newton_tol,
             a.jacobian_elastic, a.jacobian_check_step, a.slip_regularization, a.vtk_every, a.harden_above,
             a.roll_friction, a.friction_arc, a.inlet_angle, a.outlet,
-            a.density_floor, a.inlet_pressure, a.inlet)
+            a.density_floor, a.inlet_pressure, a.inlet, a.floor_fade)
     print(json.dumps(s, indent=2))
     return 0
 
