@@ -423,3 +423,27 @@ def test_freefem_density_floor_follows_the_python_reference(mat, tmp_path):
                                    rtol=0, atol=1e-4 * scale)
         assert r[6] == pytest.approx(rho, rel=1e-4) and int(r[7]) == region
     assert {dpc.REGION_CAP, dpc.REGION_SHEAR} <= set(regions), regions
+
+
+def test_elastoplastic_roll_case_reaches_a_steady_state_with_the_density_floor(tmp_path):
+    """The elastoplastic development case on the CI mesh (11 x 16), inlet face 30 deg before the gap,
+    uniform feed, no pre-fill, the density floor 0.28 with fade 0.05 (docs/decisions.md): 600
+    pseudo-time steps end in a steady state. Every one of the last 100 steps converges (Newton
+    relative update below its 1e-6 tolerance), mass leaves at the rate it enters to 1e-4 (the
+    conservative upwind density is exact at a steady state), and the gap pressure moves by less
+    than 1e-3 over those 100 steps. Without the floor the same case sits at Newton's iteration cap
+    in most steps."""
+    from bench_dpc_roll2d import run
+
+    run(tmp_path, feed_velocity=0.002, inlet_ny=11, n_axial=16, steps=600, cfl=0.1, prefill=0.0,
+        newton_tol=1e-6, jacobian_elastic=1e-3, jacobian_check_step=0, slip_regularization=0.01, vtk_every=0,
+        inlet_angle_deg=30, density_floor=0.28, floor_fade=0.05)
+    steps = pd.read_csv(tmp_path / "steps.csv")
+    assert len(steps) == 600
+    tail = steps.iloc[-100:]
+    assert (tail["relative_update"] < 1e-6).all()
+    last = steps.iloc[-1]
+    assert abs(last["mass_out"] / last["mass_in"] - 1.0) < 1e-4
+    change = abs(tail["gap_pressure"].iloc[-1] - tail["gap_pressure"].iloc[0]) / tail["gap_pressure"].iloc[-1]
+    assert change < 1e-3
+    assert 0.3 < last["gap_density"] < 1.0 and last["gap_pressure"] > 0
