@@ -193,7 +193,9 @@ def main(argv=None) -> int:
                     help="velocity: the feed's axial velocity prescribed; flux: the feed flux held, the "
                          "velocity profile free, a uniform feed pressure its multiplier")
     ap.add_argument("--restart-from", type=Path, default=None,
-                    help="start from the last state of another run (its --out), interpolated onto this mesh")
+                    help="start from the last state of another run (its --out); on another mesh it is "
+                         "interpolated and returned onto the surface (from 11 x 16 onto 16 x 24 the first "
+                         "steps still fail: use it to continue a run on its own mesh)")
     a = ap.parse_args(argv)
     s = run(a.out, a.feed_velocity, a.mesh[0], a.mesh[1], a.steps, a.cfl, a.prefill, a.newton_tol,
             a.jacobian_elastic, a.jacobian_check_step, a.slip_regularization, a.vtk_every, a.harden_above,
