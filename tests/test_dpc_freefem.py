@@ -1,5 +1,6 @@
 """freefem/dpc.idp against workflow_scripts/materials/dpc.py, and the FreeFEM closed-die verification case."""
 import json
+import math
 
 import numpy as np
 import pandas as pd
@@ -316,6 +317,32 @@ for (int n = 0; n < ev.n; ++n) {{
 """
 
 
+def _plugin_against_reference_on_path(mat, tmp_path, rho0, inc, density_floor=0.0, floor_fade=0.0):
+    """Run the plugin's update along the increments inc = [(e_v, e_xy), ...] (CP_SHEAR_EDP, one cell)
+    and the Python reference on the same increments; every stress component and the plastic density
+    agree to 1e-4 of the largest stress, every return converges, the regions agree. Returns the
+    plugin's rows and the reference's regions."""
+    params = dpc.material_freefem_params(mat, density_floor=density_floor, floor_fade=floor_fade)
+    write_params_idp(tmp_path / "params.idp", params)
+    (tmp_path / "path.edp").write_text(CP_SHEAR_EDP.format(rho0=rho0, ev=", ".join(repr(e) for e, _ in inc),
+                                                           exy=", ".join(repr(g) for _, g in inc)))
+    out = run_freefem(tmp_path / "path.edp", tmp_path)
+    rows = [list(map(float, line.split()[1:])) for line in out.splitlines() if line.startswith("CPS")]
+    assert len(rows) == len(inc)
+    stress, rho, regions = np.zeros((3, 3)), rho0, []
+    for (ev, exy), r in zip(inc, rows):
+        assert r[1] == 0
+        de = np.diag([ev / 3.0] * 3)
+        de[0, 1] = de[1, 0] = exy
+        stress, rho, region = dpc.stress_update(mat, stress, de, rho, density_floor, floor_fade)
+        regions.append(int(region))
+        scale = np.abs(stress).max()
+        np.testing.assert_allclose(r[2:6], [stress[0, 0], stress[1, 1], stress[2, 2], stress[0, 1]],
+                                   rtol=0, atol=1e-4 * scale)
+        assert r[6] == pytest.approx(rho, rel=1e-4) and int(r[7]) == region
+    return rows, regions
+
+
 def test_freefem_return_follows_the_python_reference_at_constant_pressure(mat, tmp_path):
     """The FreeFEM return along a shear at constant mean stress (p = 1.5 MPa after a hydrostatic
     loading at rho 0.45; the volumetric increments that hold p come from the Python reference):
@@ -324,23 +351,8 @@ def test_freefem_return_follows_the_python_reference_at_constant_pressure(mat, t
     only way to hold p while shearing plastically), where the Abaqus potential dilates the powder."""
     rho0, p_target = 0.45, 1.5e6
     inc = _constant_pressure_shear_path(mat, rho0, p_target, n_steps=40, shear_step=0.002)
-    write_params_idp(tmp_path / "params.idp", dpc.material_freefem_params(mat))
-    (tmp_path / "cps.edp").write_text(CP_SHEAR_EDP.format(rho0=rho0, ev=", ".join(repr(e) for e, _ in inc),
-                                                          exy=", ".join(repr(g) for _, g in inc)))
-    out = run_freefem(tmp_path / "cps.edp", tmp_path)
-    rows = [list(map(float, line.split()[1:])) for line in out.splitlines() if line.startswith("CPS")]
-    assert len(rows) == len(inc)
-    stress, rho, regions = np.zeros((3, 3)), rho0, []
-    for (ev, exy), r in zip(inc, rows):
-        assert r[1] == 0
-        de = np.diag([ev / 3.0] * 3)
-        de[0, 1] = de[1, 0] = exy
-        stress, rho, region = dpc.stress_update(mat, stress, de, rho)
-        regions.append(int(region))
-        scale = np.abs(stress).max()
-        np.testing.assert_allclose(r[2:6], [stress[0, 0], stress[1, 1], stress[2, 2], stress[0, 1]],
-                                   rtol=0, atol=1e-4 * scale)
-        assert r[6] == pytest.approx(rho, rel=1e-4) and int(r[7]) == region
+    rows, regions = _plugin_against_reference_on_path(mat, tmp_path, rho0, inc)
+    for r in rows:
         assert -(r[2] + r[3] + r[4]) / 3.0 == pytest.approx(p_target, rel=1e-6)
     assert regions[-1] == 1, regions                 # the shear ends on the shear line
     assert rows[-1][6] < rows[1][6]                   # which dilates (plastic density falls)
@@ -401,28 +413,16 @@ def test_freefem_density_floor_follows_the_python_reference(mat, tmp_path):
     (rho 0.3), then extension with shear, which on the shear side would dilate the powder. With the
     floor at 0.3 (fade 0.05) every stress component and the plastic density equal the reference's
     to 1e-4 of the largest stress along the whole path, which passes through the cap and the
-    shear line, where the faded dilatancy keeps the density above the floor."""
-    rho0, floor, fade = 0.3, 0.3, 0.05
+    shear line, where the faded dilatancy keeps the density above the floor; it falls below only
+    at the apex, where tension parts the powder."""
     inc = [(-0.002, 0.0)] * 20 + [(0.002, 0.003)] * 40     # to the cap (rho 0.3007), then dilating
-    params = dpc.material_freefem_params(mat, density_floor=floor, floor_fade=fade)
-    write_params_idp(tmp_path / "params.idp", params)
-    (tmp_path / "floor.edp").write_text(CP_SHEAR_EDP.format(rho0=rho0, ev=", ".join(repr(e) for e, _ in inc),
-                                                            exy=", ".join(repr(g) for _, g in inc)))
-    out = run_freefem(tmp_path / "floor.edp", tmp_path)
-    rows = [list(map(float, line.split()[1:])) for line in out.splitlines() if line.startswith("CPS")]
-    assert len(rows) == len(inc)
-    stress, rho, regions = np.zeros((3, 3)), rho0, []
-    for (ev, exy), r in zip(inc, rows):
-        assert r[1] == 0
-        de = np.diag([ev / 3.0] * 3)
-        de[0, 1] = de[1, 0] = exy
-        stress, rho, region = dpc.stress_update(mat, stress, de, rho, density_floor=floor, floor_fade=fade)
-        regions.append(int(region))
-        scale = np.abs(stress).max()
-        np.testing.assert_allclose(r[2:6], [stress[0, 0], stress[1, 1], stress[2, 2], stress[0, 1]],
-                                   rtol=0, atol=1e-4 * scale)
-        assert r[6] == pytest.approx(rho, rel=1e-4) and int(r[7]) == region
+    rows, regions = _plugin_against_reference_on_path(mat, tmp_path, 0.3, inc, density_floor=0.3, floor_fade=0.05)
     assert {dpc.REGION_CAP, dpc.REGION_SHEAR} <= set(regions), regions
+    for r in rows:                  # below the floor only where tension parts the powder (q = 0)
+        if r[6] < 0.3:
+            sxx, syy, szz, sxy = r[2:6]
+            q = math.sqrt(0.5 * ((sxx - syy) ** 2 + (syy - szz) ** 2 + (szz - sxx) ** 2) + 3.0 * sxy ** 2)
+            assert q <= 1e-6 * max(abs(sxx), abs(syy), abs(szz), 1.0)
 
 
 def test_elastoplastic_roll_case_reaches_a_steady_state_with_the_density_floor(tmp_path):
