@@ -63,7 +63,8 @@ def run(out: Path, feed_velocity: float, inlet_ny: int, n_axial: int, steps: int
         slip_regularization: float, vtk_every: int, harden_above: bool = False,
         roll_friction: float | None = None, friction_arc_deg: float = 0.0, inlet_angle_deg: float = 0.0,
         outlet: str = "traction_free", density_floor: float = 0.0, inlet_pressure: float = 0.0,
-        inlet_mode: str = "velocity", floor_fade: float = 0.05, restart_from: Path | None = None) -> dict:
+        inlet_mode: str = "velocity", floor_fade: float = 0.05, restart_from: Path | None = None,
+        friction_ramp: int = 0) -> dict:
     cfg = load_config(scene_path("uniform-feed"), {
         "feed": {"uniform_velocity": feed_velocity},
         "fem": {"mesh": {"inlet_ny": inlet_ny, "n_axial": n_axial},
@@ -94,7 +95,7 @@ def run(out: Path, feed_velocity: float, inlet_ny: int, n_axial: int, steps: int
                    "dpcRollJacobianElastic": jacobian_elastic,
                    "dpcRollJacobianCheckStep": jacobian_check_step, "dpcRollHardenAbove": int(harden_above),
                    "dpcRollFrictionArcDeg": friction_arc_deg, "dpcRollInletPressure": inlet_pressure,
-                   "dpcRollInletMode": INLET_MODES.index(inlet_mode),
+                   "dpcRollInletMode": INLET_MODES.index(inlet_mode), "dpcRollFrictionRamp": friction_ramp,
                    "dpcRollRestartDir": str(Path(restart_from).resolve()) if restart_from else ""})
     write_params_idp(out / "params.idp", params, header="bench/bench_dpc_roll2d.py")
     text = run_freefem(SCRIPT, out, log=out / "freefem.log")
@@ -108,7 +109,7 @@ def run(out: Path, feed_velocity: float, inlet_ny: int, n_axial: int, steps: int
         "harden_above_range": bool(harden_above), "roll_friction": float(cfg["fem"]["friction_roll"]),
         "friction_arc_deg": friction_arc_deg, "inlet_angle_deg": inlet_angle_deg, **inlet_face, "outlet": outlet,
         "density_floor": params["dpcDensityFloor"], "floor_fade": floor_fade, "inlet_pressure": inlet_pressure, "inlet_mode": inlet_mode,
-        "restart_from": str(restart_from) if restart_from else None,
+        "restart_from": str(restart_from) if restart_from else None, "friction_ramp": friction_ramp,
         "gap_density_balance": float(balance["gap_density_required"]),
         "steps_run": int(len(table)), "steps_requested": steps,
         "steps_newton_converged": int((table["relative_update"] < newton_tol).sum()),
@@ -196,11 +197,13 @@ def main(argv=None) -> int:
                     help="start from the last state of another run (its --out); on another mesh it is "
                          "interpolated and returned onto the surface (from 11 x 16 onto 16 x 24 the first "
                          "steps still fail: use it to continue a run on its own mesh)")
+    ap.add_argument("--friction-ramp", type=int, default=0,
+                    help="ramp the roll friction up linearly over this many first steps (0: full from the start)")
     a = ap.parse_args(argv)
     s = run(a.out, a.feed_velocity, a.mesh[0], a.mesh[1], a.steps, a.cfl, a.prefill, a.newton_tol,
             a.jacobian_elastic, a.jacobian_check_step, a.slip_regularization, a.vtk_every, a.harden_above,
             a.roll_friction, a.friction_arc, a.inlet_angle, a.outlet,
-            a.density_floor, a.inlet_pressure, a.inlet, a.floor_fade, a.restart_from)
+            a.density_floor, a.inlet_pressure, a.inlet, a.floor_fade, a.restart_from, a.friction_ramp)
     print(json.dumps(s, indent=2))
     return 0
 
