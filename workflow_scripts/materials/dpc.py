@@ -345,20 +345,21 @@ def dilatancy_factor(rho, density_floor: float = 0.0, floor_fade: float = 0.0):
     return s * s * (3.0 - 2.0 * s)
 
 
-def flow_direction(mat: Material, p, q, rho, dilatancy=1.0):
+def flow_direction(mat: Material, p, q, rho, floor=(0.0, 0.0)):
     """Unit plastic flow direction (n_v, n_q) in the (p, q) plane [-].
 
     n_v: volumetric compaction rate (> 0 densifies), n_q: equivalent shear strain rate. Cap:
     associated, grad F_c ∝ (p - p_a, (R/c)^2 q). Shear line and transition: Abaqus elliptical
     potential G_s = sqrt(((p_a - p) tan beta)^2 + (q/c)^2), grad ∝ (-(p_a - p) tan^2 beta, q / c^2):
-    dilatant below p_a, purely deviatoric at p_a, continuous with the cap there. ``dilatancy``
-    (:func:`dilatancy_factor`) scales the shear side's n_v before normalising.
+    dilatant below p_a, purely deviatoric at p_a, continuous with the cap there. ``floor``
+    (density_floor, floor_fade) scales the shear side's n_v by :func:`dilatancy_factor` at rho
+    before normalising.
     """
     d, beta, tb, R, pb, pa, qs, c = _params(mat, rho)
     p = np.asarray(p, dtype=float)
     q = np.asarray(q, dtype=float)
     cap = p >= pa
-    n_v = np.where(cap, p - pa, -(pa - p) * tb * tb * dilatancy)
+    n_v = np.where(cap, p - pa, -(pa - p) * tb * tb * dilatancy_factor(rho, *floor))
     n_q = np.where(cap, (R / c) ** 2 * q, q / c ** 2)
     norm = np.hypot(n_v, n_q)
     # At the hydrostatic points (q = 0, p = p_a) the direction is hydrostatic compaction.
@@ -402,7 +403,7 @@ def _return_state(mat, x, ev_tr, eq_tr, rho_n):
 def _return_residual(mat, x, ev_tr, eq_tr, rho_n, scale, floor=(0.0, 0.0)):
     p, q, rho = _return_state(mat, x, ev_tr, eq_tr, rho_n)
     f = float(yield_function(mat, p, q, rho))
-    n_v, n_q = flow_direction(mat, p, q, rho, dilatancy_factor(rho, *floor))
+    n_v, n_q = flow_direction(mat, p, q, rho, floor)
     # the plastic strain increment (dv, ds) must be parallel to the flow direction
     return np.array([f / scale, float(x[0] * n_q - x[1] * n_v)])
 
@@ -448,7 +449,7 @@ def _return_newton(mat: Material, ev_tr: float, eq_tr: float, rho_n: float, x, f
     # bounds: q >= 0 (ds <= eq_tr) and p >= the shear-line apex -d / tan(beta) (dv <= dv_max)
     ds_max = max(eq_tr, 0.0)
     dv_max = ev_tr + float(mat.cohesion(rho_n)) / (math.tan(float(mat.friction_angle(rho_n))) * K)
-    n_v, n_q = (float(v) for v in flow_direction(mat, p_tr, q_tr, rho_n, dilatancy_factor(rho_n, *floor)))
+    n_v, n_q = (float(v) for v in flow_direction(mat, p_tr, q_tr, rho_n, floor))
     stiff = K * n_v * n_v + 3.0 * G * n_q * n_q
     x = np.array(x, dtype=float)
     r = _return_residual(mat, x, ev_tr, eq_tr, rho_n, scale, floor)
@@ -515,7 +516,7 @@ def return_map_pq(mat: Material, ev_tr: float, eq_tr: float, rho_n: float, densi
     ds_max = max(eq_tr, 0.0)
     dv_max = ev_tr + float(mat.cohesion(rho_n)) / (math.tan(float(mat.friction_angle(rho_n))) * K)
     # Initial guess: linearised consistency along the trial flow direction (no hardening).
-    n_v, n_q = (float(v) for v in flow_direction(mat, p_tr, q_tr, rho_n, dilatancy_factor(rho_n, *floor)))
+    n_v, n_q = (float(v) for v in flow_direction(mat, p_tr, q_tr, rho_n, floor))
     lam = f0 / (K * n_v * n_v + 3.0 * G * n_q * n_q)
     x0 = (min(lam * n_v, 0.5 * dv_max), min(max(lam * n_q, 0.0), ds_max))
     converged, x, r, pinned_apex = _return_newton(mat, ev_tr, eq_tr, rho_n, x0, floor)
