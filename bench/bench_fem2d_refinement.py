@@ -11,6 +11,7 @@ differences are not at the level of the stopping test.
 
     python bench/bench_fem2d_refinement.py [--scene uniform-feed] [--levels 3] [--out results/bench/fem2d_refinement.csv]
     python bench/bench_fem2d_refinement.py --inlet-ny 9 --n-axial 12 --ratio 1.5   # 9x12, 13x18, 19x27
+    python bench/bench_fem2d_refinement.py --model dpc --ratio 1.5 --levels 4     # 11x16 ... 34x54, elastoplastic
 
 Runs serially (one FreeFEM at a time); wall time, DOFs, iterations and convergence flags are
 recorded per level, so a level whose spin-up did not reach mass balance is visible in the table
@@ -27,7 +28,7 @@ import time
 from pathlib import Path
 
 import pandas as pd
-from convergence import observed_order
+from convergence import apparent_order, observed_order
 
 from workflow_scripts.common.config import load_config
 from workflow_scripts.common.validation import validate_config
@@ -48,6 +49,8 @@ def main(argv=None) -> int:
     ap.add_argument("--spinup-max-steps", type=int, default=600)
     ap.add_argument("--spinup-tolerance", type=float, default=2e-4,
                     help="fem.time.spinup_tolerance of every level (scenes: 1e-3)")
+    ap.add_argument("--model", choices=("barotropic", "dpc"), default="barotropic",
+                    help="fem.model; dpc runs fem.time.mode steady from an empty nip (fem.time.prefill_nip off)")
     ap.add_argument("--work", default="results/bench/fem2d_refinement")
     ap.add_argument("--out", default="results/bench/fem2d_refinement.csv")
     args = ap.parse_args(argv)
@@ -58,11 +61,13 @@ def main(argv=None) -> int:
             raise SystemExit(f"--ratio {args.ratio}: level {level} needs inlet_ny - 1 = {fy:g} and n_axial = {fa:g}, "
                              "not integers; choose coarsest sizes divisible by the ratio's denominator")
         ny, na = int(round(fy)) + 1, int(round(fa))
+        model = ({"model": "dpc", "time": {"mode": "steady", "prefill_nip": False},
+                  "dpc": {"max_steps": 10 * args.spinup_max_steps}} if args.model == "dpc" else {})
         cfg = validate_config(load_config(args.scene, *args.overlay, {
             "feed": {"source": "uniform", "uniform_velocity": args.feed_velocity},
             "fem": {"dimension": 2, "mesh": {"inlet_ny": ny, "n_axial": na}, "output": {"vtk_every": 0},
                     "time": {"screw_periods": 0.04, "spinup_max_steps": args.spinup_max_steps,
-                             "spinup_tolerance": args.spinup_tolerance}}}))
+                             "spinup_tolerance": args.spinup_tolerance}}}, {"fem": model}))
         work = Path(args.work) / f"level{level}"
         nodes, times, vz, period, meta = make_feed(cfg)
         write_inlet_velocity(work / "inlet_velocity.txt", nodes, times, vz, period, meta)
@@ -76,7 +81,7 @@ def main(argv=None) -> int:
                      "mean_iterations": sum(s["nonlinear_iterations_per_step"]) / max(s["steps"], 1),
                      "spinup_steps": s["spinup_steps"],
                      "mean_spinup_iterations": sum(s["spinup_iterations_per_step"]) / max(s["spinup_steps"], 1),
-                     "nip_angle_deg": s["nip_angle_deg"],
+                     "nip_angle_deg": s["nip_angle_deg"], "neutral_angle_deg": s["neutral_angle_deg"],
                      "seconds_per_linear_solve": s["seconds_per_linear_solve"],
                      "wall_seconds": time.perf_counter() - t0})
         print(json.dumps(rows[-1]), flush=True)
@@ -85,10 +90,13 @@ def main(argv=None) -> int:
     table.to_csv(args.out, index=False)
     if len(rows) >= 3:
         converged = bool(table["spinup_converged"].all() and (table["nonconverged_steps"] == 0).all())
-        for key in ("gap_pressure_Pa", "gap_density", "roll_force_per_width_N_per_m", "peak_pressure_Pa"):
-            p, lim = observed_order(*table[key].iloc[-3:], ratio=args.ratio)
-            print(f"{key}: observed order {p:.3g}, Richardson limit {lim:.6g}"
-                  + ("" if converged else "  (NOT meaningful: some level did not converge)"))
+        for key in ("gap_pressure_Pa", "gap_density", "roll_force_per_width_N_per_m", "peak_pressure_Pa",
+                    "neutral_angle_deg"):
+            f1, f2, f3 = table[key].iloc[-3:]
+            p, lim = observed_order(f1, f2, f3, ratio=args.ratio)
+            p_app, kind = apparent_order(f1, f2, f3, ratio=args.ratio)
+            print(f"{key}: {kind}, apparent order {p_app:.3g}, finest-pair change {(f3 - f2) / f2:+.2%}, "
+                  f"Richardson limit {lim:.6g}" + ("" if converged else "  (NOT meaningful: some level did not converge)"))
     return 0
 
 

@@ -225,6 +225,33 @@ fem:
   # roll force converges, 147/134/132 kN/m, and the gap density stays within 1.6 % of the balance).
   # cap_flow_rule: associated
   outlet: traction_free     # traction_free | roll_speed: outlet at the narrowest gap (2-D; see freefem/fem/plane_strain/forms.idp)
+  # Compaction model. barotropic: every deforming cell pinned to the DPC cap, p = p_cap(rho, q), no
+  # elasticity (both dimensions, steady and periodic; freefem/common/barotropic_cap.idp). dpc: the
+  # elastoplastic density-dependent DPC (Mazor Eqs. 1-5: shear line, transition, cap, elasticity,
+  # irreversible hardening), plane strain, the steady state under the period-mean feed
+  # (fem.time.mode steady), on the region between the rolls (fem.dpc.inlet_angle_deg).
+  model: barotropic
+  dpc:
+    # DECISION 12.5 deg with the flux inlet: the face where the screw has to push, not pull. The
+    # feed pressure the flux inlet needs (uniform-feed, 11 x 16) is +5.7 MPa at 10 deg, -13 kPa at
+    # 12.5, -97 kPa at 15, -60 kPa at 30: beyond ~12 deg (Johanson's nip angle for this feed, 11.9)
+    # the face would have to pull the powder in, the feed zone loosens below the feed density and the
+    # run converges on no mesh; at 12.5 deg it converges on three (docs/decisions.md).
+    inlet_angle_deg: 12.5
+    inlet: flux               # flux | velocity
+    inlet_pressure: 0.0       # Pa, the inflowing powder's isotropic pressure (flux: start value)
+    density_floor: 0.0        # -, no shear dilation below this density (0: none; -1: the feed density)
+    floor_fade: 0.05          # -
+    cfl: 0.1                  # -, cell transits per local pseudo-time step
+    max_local_step: 2.0       # s
+    max_steps: 3000
+    steady_tolerance: 1.0e-4  # -, as fem.time.spinup_tolerance (11 x 16: steady after ~400 steps)
+    newton_tolerance: 1.0e-6  # -, |du| / |u|
+    max_newton_iterations: 40
+    jacobian_elastic: 1.0e-3  # -, keeps cells at the tension apex (zero tangent) solvable
+    # The Coulomb regularisation is fem.solver.slip_regularization's (1e-3). Measured (11 x 16):
+    # 1e-2 -> 1e-3 moves the gap pressure -0.8 %, the peak +0.7 %, the force -0.2 %; 1e-3 -> 1e-4
+    # -0.07 %, +0.07 %, -0.02 % (and 1.5 x the time).
   mesh:
     inlet_nx: 20            # FEM inlet nodes across x (Mazor: 61 x 20 inlet nodes)
     inlet_ny: 61            # FEM inlet nodes across y (2-D: odd keeps the mesh mirror-symmetric about y = 0)

@@ -254,6 +254,24 @@ properties:
       friction_cheek: {$ref: "#/$defs/nonnegative", maximum: 2}
       friction_chamber: {$ref: "#/$defs/nonnegative", maximum: 2, default: 0.0, description: "-, Coulomb friction of the chamber walls z1..z2 (Mazor: none)"}
       cap_flow_rule: {enum: [associated, corner], description: "where a deforming cell sits on the DPC cap (absent: associated in 3-D, corner in plane strain)"}
+      model: {enum: [barotropic, dpc], default: barotropic, description: "compaction model: barotropic (cap flow, both dimensions, steady and periodic) or dpc (elastoplastic density-dependent DPC; plane strain, fem.time.mode steady)"}
+      dpc:
+        type: object
+        additionalProperties: false
+        description: "the elastoplastic model (fem.model dpc, freefem/fem/plane_strain/elastoplastic.edp)"
+        properties:
+          inlet_angle_deg: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 90, description: "deg, roll angle of the inlet face between the rolls, from the narrowest gap"}
+          inlet: {enum: [flux, velocity], description: "flux: the feed's volume flux held, its profile free under a uniform feed pressure; velocity: the mapped inlet velocity prescribed"}
+          inlet_pressure: {$ref: "#/$defs/nonnegative", description: "Pa, isotropic pressure of the inflowing powder and of the initial state (flux inlet: the feed pressure's start value)"}
+          density_floor: {type: number, maximum: 1, description: "-, relative density below which shear does not dilate the powder (0: none; negative: fem.inlet_relative_density)"}
+          floor_fade: {$ref: "#/$defs/positive", maximum: 1, description: "-, density range above the floor over which the shear dilatancy fades in"}
+          cfl: {type: number, exclusiveMinimum: 0, maximum: 10, description: "-, local pseudo-time step = this x cell size / speed"}
+          max_local_step: {$ref: "#/$defs/positive", description: "s, cap on the local pseudo-time step"}
+          max_steps: {type: integer, minimum: 1, maximum: 1000000, description: "pseudo-time steps before the run is declared not steady"}
+          steady_tolerance: {type: number, exclusiveMinimum: 0, maximum: 1, description: "-, steady when |m_in - m_out| / m_in and max|drho/dt| g / (omega R) are below this"}
+          newton_tolerance: {type: number, exclusiveMinimum: 0, maximum: 1, description: "-, relative velocity update |du| / |u| that ends a step's Newton iteration"}
+          max_newton_iterations: {type: integer, minimum: 1, maximum: 1000}
+          jacobian_elastic: {$ref: "#/$defs/nonnegative", maximum: 1, description: "-, fraction of the elastic stiffness added to the Jacobian (not the residual)"}
       mesh:
         type: object
         additionalProperties: false

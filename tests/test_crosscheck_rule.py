@@ -46,8 +46,10 @@ def test_nip_angles_lie_between_the_gap_and_a_quarter_turn(crosscheck):
     nip = table.loc["nip_angle"]
     for column in ("fem", "johanson", "johanson_at_fem_density"):
         assert 0 < nip[column] < 90, (column, nip[column])
-    # the FEM's nip angle is the end of gross slip of the mean roll profile: the same profile the
-    # FEM summarised itself (one snapshot in steady mode), so the two agree to the angle grid
+    # one definition: the cross-check applies the summary's end_of_gross_slip to the mean roll
+    # profile, the profile the FEM summarised itself (one snapshot in steady mode), resampled onto
+    # the cross-check's angle grid (pressure and shear interpolated apart, so the crossing of their
+    # ratio moves within a roll segment)
     assert nip["fem"] == pytest.approx(fem["nip_angle_deg"], abs=1.0)
 
 

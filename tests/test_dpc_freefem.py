@@ -389,24 +389,6 @@ def test_plugin_update_is_continuous_along_growing_increments(mat, tmp_path):
     np.testing.assert_allclose(sig[-1], ref, rtol=0, atol=1e-6 * np.abs(ref).max())
 
 
-def test_elastoplastic_roll_residual_has_the_newton_tangent_as_its_derivative(tmp_path):
-    """The development case of the elastoplastic roll FEM (bench/dpc_roll2d.edp, CI mesh, nip
-    prefilled, third Newton iterate of step 3): finite differences of the FE residual along the
-    Newton direction approach J d linearly in the step (first-order differences of a smooth
-    residual), down to 1e-3 of |J d| at eps = 1e-3. This holds only if the stress update is one
-    smooth function of the velocity (no substep changes between evaluations) and the Jacobian is
-    its derivative; with substep changes the error grew as 1/eps (2.6e3 at eps = 1e-6)."""
-    from bench_dpc_roll2d import run
-
-    summary = run(tmp_path, feed_velocity=0.002, inlet_ny=11, n_axial=16, steps=3, cfl=0.1, prefill=0.573,
-                  newton_tol=1e-6, jacobian_elastic=0.0, jacobian_check_step=3, slip_regularization=0.01,
-                  vtk_every=0)
-    check = dict(summary["jacobian_check"])
-    assert summary["steps_run"] == 3 and not summary["stopped"]
-    assert check[1e-3] < 2e-3
-    assert check[1e-3] < 0.1 * check[1e-1] and check[1e-2] < 0.3 * check[1e-1]   # falls with eps
-
-
 def test_freefem_density_floor_follows_the_python_reference(mat, tmp_path):
     """The return's density floor in the plugin (dpcDensityFloor) against the Python reference
     (density_floor, floor_fade of dpc.stress_update): isotropic compaction of the poured powder
@@ -423,27 +405,3 @@ def test_freefem_density_floor_follows_the_python_reference(mat, tmp_path):
             sxx, syy, szz, sxy = r[2:6]
             q = math.sqrt(0.5 * ((sxx - syy) ** 2 + (syy - szz) ** 2 + (szz - sxx) ** 2) + 3.0 * sxy ** 2)
             assert q <= 1e-6 * max(abs(sxx), abs(syy), abs(szz), 1.0)
-
-
-def test_elastoplastic_roll_case_reaches_a_steady_state_with_the_density_floor(tmp_path):
-    """The elastoplastic development case on the CI mesh (11 x 16), inlet face 30 deg before the gap,
-    uniform feed, no pre-fill, the density floor 0.28 with fade 0.05 (docs/decisions.md): 600
-    pseudo-time steps end in a steady state. Every one of the last 100 steps converges (Newton
-    relative update below its 1e-6 tolerance), mass leaves at the rate it enters to 1e-4 (the
-    conservative upwind density is exact at a steady state), and the gap pressure moves by less
-    than 1e-3 over those 100 steps. Without the floor the same case sits at Newton's iteration cap
-    in most steps."""
-    from bench_dpc_roll2d import run
-
-    run(tmp_path, feed_velocity=0.002, inlet_ny=11, n_axial=16, steps=600, cfl=0.1, prefill=0.0,
-        newton_tol=1e-6, jacobian_elastic=1e-3, jacobian_check_step=0, slip_regularization=0.01, vtk_every=0,
-        inlet_angle_deg=30, density_floor=0.28, floor_fade=0.05)
-    steps = pd.read_csv(tmp_path / "steps.csv")
-    assert len(steps) == 600
-    tail = steps.iloc[-100:]
-    assert (tail["relative_update"] < 1e-6).all()
-    last = steps.iloc[-1]
-    assert abs(last["mass_out"] / last["mass_in"] - 1.0) < 1e-4
-    change = abs(tail["gap_pressure"].iloc[-1] - tail["gap_pressure"].iloc[0]) / tail["gap_pressure"].iloc[-1]
-    assert change < 1e-3
-    assert 0.3 < last["gap_density"] < 1.0 and last["gap_pressure"] > 0

@@ -300,16 +300,6 @@ def test_mean_roll_profile_averages_window_and_rolls():
         C.mean_roll_profile(t, r, a, np.where(p > 50, np.nan, p), s, window_start=1.0)
 
 
-def test_gross_slip_end_angle_finds_the_constructed_crossing():
-    # |τ|/(μ p) = 1 above 10°, then falls linearly to 0.5 at 0°: the 0.95 level is crossed at
-    # 10 - 0.05/0.05 = 9° by construction; linear interpolation is exact for this linear ratio.
-    angle = np.linspace(0, 30, 301)
-    p = 1e6 * np.exp(-angle / 5)
-    ratio = np.where(angle >= 10, 1.0, 0.5 + 0.05 * angle)
-    assert C.gross_slip_end_angle(angle, p, 0.4 * ratio * p, 0.4) == pytest.approx(9.0, abs=1e-9)
-    assert C.gross_slip_end_angle(angle, p, -0.4 * ratio * p, 0.4) == pytest.approx(9.0, abs=1e-9)  # sign-free
-
-
 def test_profile_force_torque_against_closed_forms():
     # p = P0 constant on [0, θ1]: F/W = R P0 sin θ1, R² ∫ p sin = R² P0 (1 - cos θ1); trapezoid error
     # O(h²) with h = θ1/2000 -> relative 1e-7.

@@ -409,6 +409,29 @@ def check_fem_time(cfg: Mapping) -> list[ConfigProblem]:
     return []
 
 
+def check_fem_model(cfg: Mapping) -> list[ConfigProblem]:
+    """fem.model dpc (the elastoplastic model) runs in plane strain, to the steady state under the
+    period-mean feed, on an inlet face between the rolls."""
+    fem = cfg["fem"]
+    if cfg["compaction"]["model"] != "fem" or fem.get("model", "barotropic") != "dpc":
+        return []
+    out = []
+    if int(fem["dimension"]) != 2:
+        out.append(ConfigProblem("fem.dimension", fem["dimension"], "must be 2 with fem.model = dpc "
+                                 "(the elastoplastic model is plane strain; 3-D runs fem.model barotropic)"))
+    if fem["time"].get("mode") != "steady":
+        out.append(ConfigProblem("fem.time.mode", fem["time"].get("mode"), "must be steady with fem.model = dpc "
+                                 "(the elastoplastic model has no physical-time run yet; fem.model barotropic has)"))
+    from workflow_scripts.fem.elastoplastic import inlet_face
+
+    try:
+        inlet_face(cfg, float(fem["dpc"]["inlet_angle_deg"]))
+    except ValueError as exc:
+        out.append(ConfigProblem("fem.dpc.inlet_angle_deg", fem["dpc"]["inlet_angle_deg"],
+                                 str(exc).split(": ", 1)[1]))
+    return out
+
+
 def check_johanson(cfg: Mapping) -> list[ConfigProblem]:
     """Johanson rolling theory (workflow_scripts/johanson/theory.py): phi_w = atan(fem.friction_roll) < delta_E,
     a feed known before any DEM for compaction.model = johanson, an ordered process-speed sweep."""
@@ -479,6 +502,7 @@ CHECKS: list[Callable[[Mapping], list[ConfigProblem]]] = [
     check_feed_and_fem,
     check_fem_plane_strain,
     check_fem_time,
+    check_fem_model,
     check_johanson,
     check_materials,
 ]

@@ -56,7 +56,9 @@ from workflow_scripts.feed.inlet_field import (
     read_inlet_velocity,
     require_config_inlet_nodes,
     screw_period,
+    write_inlet_velocity,
 )
+from workflow_scripts.fem import elastoplastic
 from workflow_scripts.fem.balance import check_feed, physical_time_step
 
 SCRIPT_2D = FREEFEM_DIR / "fem" / "plane_strain" / "compaction2d.edp"
@@ -71,6 +73,11 @@ def cap_flow_rule(fem: Mapping) -> str:
     """fem.cap_flow_rule, or the per-dimension choice when it is absent (associated in 3-D, corner in
     plane strain; config/config.yaml has the measurements behind it)."""
     return fem.get("cap_flow_rule") or ("associated" if int(fem["dimension"]) == 3 else "corner")
+
+
+def compaction_model(fem: Mapping) -> str:
+    """fem.model: barotropic (the default) or dpc (elastoplastic, plane strain, steady)."""
+    return fem.get("model") or "barotropic"
 
 
 def fem_parameters(cfg: Mapping, inlet_file: str | Path) -> dict:
@@ -345,7 +352,7 @@ def write_stage_tables(out_dir: Path, gap: pd.DataFrame, profile: pd.DataFrame, 
 
 
 def convert_outputs(run_dir: Path, out_dir: Path, params: Mapping, balance: Mapping,
-                    wall_seconds: float, threshold: float = 0.95) -> dict:
+                    wall_seconds: float, threshold: float = 0.95, model: str = "barotropic") -> dict:
     """Check FreeFEM's raw tables and write the stage outputs; returns the summary."""
     steps = pd.read_csv(run_dir / "steps.csv")
     roll = pd.read_csv(run_dir / "roll_raw.csv")
@@ -384,6 +391,7 @@ def convert_outputs(run_dir: Path, out_dir: Path, params: Mapping, balance: Mapp
     spin = steps[steps["phase"] == "spinup"]
     summary = {
         "dimension": 2,
+        "model": model,
         "peak_pressure_Pa": float(profile["pressure"].max()),
         # section mean of -sigma_yy at the narrowest gap, mean over the recorded steps: the
         # refinement measure of the peak (the pointwise maximum carries element-scale noise, output.idp)
@@ -403,6 +411,7 @@ def convert_outputs(run_dir: Path, out_dir: Path, params: Mapping, balance: Mapp
         **recorded_periods(rec, params.get("stepsPerPeriod", 1) if int(params.get("nTransientMax", 0)) > 0 else 1),
         **solver_record(info, rec, spin, wall_seconds, balance),
         **material_range_record(info, gap["rho"], params),
+        **(elastoplastic.elastoplastic_summary(info, steps, params) if model == "dpc" else {}),
     }
     write_stage_tables(out_dir, gap, profile, mass, summary, steps)
     return summary
@@ -445,6 +454,11 @@ def check_material_range(summary: Mapping, run_dir: Path, label: str = "FEM") ->
 
 # FreeFEM's own refusals (the "Error: ..." line of freefem/**) -> what to change
 FREEFEM_FAILURE_HINTS = (
+    # the elastoplastic model (elastoplastic.edp)
+    ("in the spin-up at step", "lower fem.dpc.cfl (the local pseudo-time step), or move fem.dpc.inlet_angle_deg "
+                               "towards the nip angle (a starved face loosens the feed zone)"),
+    ("stress returns failed", "lower fem.dpc.cfl; check the material file (fem.material)"),
+    ("no admissible Newton step", "lower fem.dpc.cfl, or raise fem.dpc.jacobian_elastic"),
     ("spin-up", "the pseudo-time spin-up diverged: lower fem.time.spinup_cfl or fem.time.spinup_step, refine "
                 "fem.mesh, or lower the feed (fem/mass_balance.json gives the gap density it asks)"),
     ("density left (0, 1)", "shorten fem.time.step"),
@@ -534,8 +548,13 @@ def check_recorded_run(cfg: Mapping, summary: Mapping, params: Mapping, vz: np.n
 
 # ------------------------------------------------------------------------------------- run
 def run_fem2d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: str | Path | None = None,
-              echo: bool = False, require_steady: bool = True) -> dict:
-    """The plane-strain solver behind :func:`workflow_scripts.fem.solve.run_fem` (same contract)."""
+              echo: bool = False, require_steady: bool = True, extra_params: Mapping | None = None) -> dict:
+    """The plane-strain solver behind :func:`workflow_scripts.fem.solve.run_fem` (same contract).
+
+    ``fem.model`` chooses the compaction model: ``barotropic`` (compaction2d.edp) or ``dpc``, the
+    elastoplastic DPC on the region between the rolls (elastoplastic.edp,
+    :mod:`workflow_scripts.fem.elastoplastic`). ``extra_params`` (development benches) overrides
+    FreeFEM parameters after the config's."""
     dim = int(cfg["fem"]["dimension"])
     if dim != 2:
         raise FemError(f"fem.dimension = {dim}: run_fem2d is the plane-strain solver (fem.solve.run_fem "
@@ -567,9 +586,21 @@ def run_fem2d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
     if run_dir.exists():
         shutil.rmtree(run_dir)
     (run_dir / "vtk").mkdir(parents=True)
+    model = compaction_model(cfg["fem"])
+    script = SCRIPT_2D
+    if model == "dpc":
+        params.update(elastoplastic.elastoplastic_parameters(cfg))
+        face_nodes, face_vz = elastoplastic.map_inlet_to_face(nodes, vz, params["chamberHalf"],
+                                                              elastoplastic.inlet_face(
+                                                                  cfg, cfg["fem"]["dpc"]["inlet_angle_deg"])["inletHalf"])
+        params["inletFile"] = str(write_inlet_velocity(run_dir / "inlet_face.txt", face_nodes, times, face_vz,
+                                                       period).resolve())
+        script = SCRIPT_2D.with_name(elastoplastic.SCRIPT_NAME)
+    params.update(extra_params or {})
     write_params_idp(run_dir / "params.idp", params, header=f"rollsim FEM, scene {cfg.get('scene', '?')}")
-    wall = run_fem_script(SCRIPT_2D, run_dir, log, echo, cfg)
-    summary = convert_outputs(run_dir, out_dir, params, balance, wall)
+    wall = run_fem_script(script, run_dir, log, echo, cfg)
+    summary = convert_outputs(run_dir, out_dir, params, balance, wall,
+                              threshold=float(cfg["fem"]["output"]["slip_threshold"]), model=model)
     vtk_out = out_dir / "vtk"
     if vtk_out.exists():
         shutil.rmtree(vtk_out)

@@ -46,6 +46,7 @@ from workflow_scripts.common.atomic import (
     write_csv_atomic,
     write_text_atomic,
 )
+from workflow_scripts.fem.plane_strain import end_of_gross_slip
 from workflow_scripts.johanson import theory as J
 
 GAP_DENSITY_KEYS = ("gap_density", "gap_relative_density", "rho_gap")
@@ -94,33 +95,6 @@ def mean_roll_profile(time, roll, angle_deg, pressure, shear, window_start: floa
     for r, ps in per_roll.items():
         out[f"pressure_{r}"] = np.mean(ps, axis=0)
     return out
-
-
-def gross_slip_end_angle(angle_deg, pressure, shear, friction: float, tolerance: float = 0.05) -> float:
-    """End of gross slip [deg]: scanning from the largest angle towards the gap, the first angle
-    where |τ| / (μ p) falls below 1 − ``tolerance`` (linear interpolation of the crossing).
-
-    Points with p <= 1e-6 max(p) carry no traction ratio and are skipped. Returns the smallest
-    angle if the whole profile slips, NaN never (raises if no point has pressure).
-    """
-    angle = np.asarray(angle_deg, float)
-    p = np.asarray(pressure, float)
-    tau = np.abs(np.asarray(shear, float))
-    order = np.argsort(angle)[::-1]
-    angle, p, tau = angle[order], p[order], tau[order]
-    loaded = p > 1e-6 * np.max(p)
-    if not np.any(loaded):
-        raise ValueError("gross_slip_end_angle: no positive pressure in the profile")
-    angle, ratio = angle[loaded], tau[loaded] / (friction * p[loaded])
-    limit = 1.0 - tolerance
-    below = np.flatnonzero(ratio < limit)
-    if below.size == 0:
-        return float(angle[-1])
-    i = below[0]
-    if i == 0:
-        return float(angle[0])
-    a0, a1, r0, r1 = angle[i - 1], angle[i], ratio[i - 1], ratio[i]
-    return float(a0 + (limit - r0) * (a1 - a0) / (r1 - r0))
 
 
 def profile_force_torque(angle_deg, pressure, shear, radius: float) -> dict:
@@ -209,7 +183,10 @@ def crosscheck(cfg: Mapping, fem_summary: Mapping, fem_profile: pd.DataFrame, jo
     mu = float(cfg["fem"]["friction_roll"])
     ft = profile_force_torque(mean["angle_deg"], mean["pressure"], mean["shear"], radius)
     rho_fem = fem_gap_density(fem_summary)
-    fem = {"nip_angle": gross_slip_end_angle(mean["angle_deg"], mean["pressure"], mean["shear"], mu),
+    # one nip-angle definition for summary, cross-check and docs: the end of gross slip searched
+    # from the gap (workflow_scripts.fem.plane_strain.end_of_gross_slip, fem.output.slip_threshold)
+    threshold = float(cfg["fem"]["output"]["slip_threshold"])
+    fem = {"nip_angle": end_of_gross_slip(mean["angle_deg"], mean["shear"], mean["pressure"], mu, threshold),
            "peak_pressure": float(mean["pressure"].max()),
            "gap_relative_density": rho_fem,
            "roll_force_per_width": ft["force_per_width"],
@@ -238,7 +215,11 @@ def crosscheck(cfg: Mapping, fem_summary: Mapping, fem_profile: pd.DataFrame, jo
     rms_at = profile_rms_error(mean["angle_deg"], mean["pressure"], np.degrees(theta), p_at)
     table = comparison_table(fem, jo, jo_at)
     table["note"] = ""
-    table.loc[table["quantity"] == "nip_angle", "note"] = f"FEM: end of gross slip, abs(tau) < 0.95 mu p, mu = {mu}"
+    entry = float(fem_summary.get("roll_entry_angle_deg", math.nan))
+    table.loc[table["quantity"] == "nip_angle", "note"] = (
+        f"FEM: end of gross slip, from the gap the first tau >= {threshold:g} mu p, mu = {mu}"
+        + (f"; no gross slip on the FEM's arc: the nip angle is at or beyond its entry ({entry:.4g} deg)"
+           if math.isclose(fem["nip_angle"], entry, rel_tol=1e-9) else ""))
     table.loc[table["quantity"] == "roll_torque_per_width", "note"] = (
         f"FEM: R^2 int tau dtheta (signed); FEM R^2 int p sin(theta) dtheta = {ft['torque_per_width_pressure']:.4g}")
     table.loc[table["quantity"] == "compressibility_K", "note"] = "Johanson only (die-curve fit)"

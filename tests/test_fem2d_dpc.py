@@ -1,0 +1,130 @@
+"""The elastoplastic plane-strain FEM (fem.model dpc, freefem/fem/plane_strain/elastoplastic.edp).
+
+On the uniform-feed-dpc scene (the CI mesh, 11 x 16; the inlet face between the rolls at 12.5 deg,
+the feed flux held; the nip starts at the feed density, fem.time.prefill_nip off): the stage reaches
+a steady state in which mass leaves at the rate it enters, the two rolls carry mirror-image
+tractions, the powder leaves the traction-free gap faster than the roll surface (so the gap density
+lies below the a-priori balance, which assumes the roll speed), and the neutral point lies between
+the gap and the inlet face. The Newton iteration's Jacobian is the derivative of its residual. The
+config refuses what the model cannot run before any solve.
+"""
+import shutil
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from workflow_scripts.common.config import load_config
+from workflow_scripts.common.validation import ConfigError, validate_config
+from workflow_scripts.feed.inlet_field import make_feed, write_inlet_velocity
+from workflow_scripts.fem.elastoplastic import inlet_face, map_inlet_to_face
+from workflow_scripts.fem.solve import run_fem
+
+SCENES = ("uniform-feed-dpc",)
+
+
+def needs_freefem(test):
+    """A test that runs the real FreeFEM (marked tool; skipped where FreeFEM is not installed)."""
+    test = pytest.mark.skipif(shutil.which("FreeFem++") is None, reason="FreeFem++ not installed")(test)
+    return pytest.mark.tool(test)
+
+
+def dpc_config(**fem):
+    return validate_config(load_config(*SCENES, {"fem": fem}))
+
+
+@pytest.fixture(scope="module")
+def dpc_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("dpc")
+    cfg = dpc_config()
+    nodes, times, vz, period, meta = make_feed(cfg)
+    inlet = write_inlet_velocity(tmp / "inlet_velocity.txt", nodes, times, vz, period, meta)
+    summary = run_fem(cfg, inlet, tmp / "fem")    # raises FemError unless steady
+    return cfg, summary, tmp / "fem"
+
+
+def test_face_mapping_conserves_the_volume_flux_of_every_segment():
+    """Node k moves to y_k h / H with its velocity times H / h: the trapezoidal flux of each segment
+    between nodes, and of the whole face, is the chamber section's to round-off."""
+    cfg = dpc_config()
+    half_chamber = 0.5 * float(cfg["geometry"]["chamber"]["side"])
+    face = inlet_face(cfg, 12.5)
+    y = np.linspace(-half_chamber, half_chamber, 11)
+    nodes = np.column_stack([np.zeros_like(y), y])
+    vz = np.vstack([0.002 * (1 + 0.5 * np.cos(3 * y / half_chamber)), 0.001 * (1 + y / half_chamber)])
+    new_nodes, new_vz = map_inlet_to_face(nodes, vz, half_chamber, face["inletHalf"])
+    assert new_nodes[-1, 1] == pytest.approx(face["inletHalf"], rel=1e-15)
+    for phase in range(2):
+        seg = 0.5 * (vz[phase, 1:] + vz[phase, :-1]) * np.diff(y)
+        new_seg = 0.5 * (new_vz[phase, 1:] + new_vz[phase, :-1]) * np.diff(new_nodes[:, 1])
+        np.testing.assert_allclose(new_seg, seg, rtol=1e-13)
+
+
+def test_config_refuses_what_the_elastoplastic_model_cannot_run():
+    """Each refusal names the key, before any stage runs: 3-D, physical time, a face off the rolls."""
+    for overlay, key in (({"dimension": 3}, "fem.dimension"),
+                         ({"time": {"mode": "periodic"}}, "fem.time.mode"),
+                         ({"dpc": {"inlet_angle_deg": 70.0}}, "fem.dpc.inlet_angle_deg")):
+        with pytest.raises(ConfigError) as err:
+            dpc_config(**overlay)
+        assert any(p.key == key for p in err.value.problems), (overlay, str(err.value))
+    with pytest.raises(ConfigError, match="fem.model"):
+        dpc_config(model="elastic")
+
+
+@needs_freefem
+def test_steady_state_conserves_mass(dpc_run):
+    """Every recorded quantity is of a converged steady state: mass out = mass in within the steady
+    tolerance (1e-4; the conservative upwind density is exact at a steady state)."""
+    cfg, summary, out = dpc_run
+    assert summary["model"] == "dpc" and summary["spinup_converged"] and summary["nonconverged_steps"] == 0
+    mass = pd.read_csv(out / "mass_flux.csv")
+    tol = float(cfg["fem"]["dpc"]["steady_tolerance"])
+    assert (abs(mass["mass_out"] / mass["mass_in"] - 1.0) < tol).all()
+    history = pd.read_csv(out / "solver_history.csv")
+    assert (history["phase"] == "spinup").sum() == summary["spinup_steps"]
+
+
+@needs_freefem
+def test_rolls_carry_mirror_image_tractions(dpc_run):
+    """Symmetric feed on the mirror-symmetric mesh (odd inlet_ny): top and bottom roll profiles agree
+    to 1e-6 of the peak pressure, the Newton iteration's relative stopping tolerance."""
+    _, _, out = dpc_run
+    prof = pd.read_csv(out / "roll_profile.csv")
+    top = prof[prof["roll"] == "top"].sort_values("angle_deg")
+    bottom = prof[prof["roll"] == "bottom"].sort_values("angle_deg")
+    np.testing.assert_array_equal(top["angle_deg"].to_numpy(), bottom["angle_deg"].to_numpy())
+    peak = top["pressure"].max()
+    assert np.abs(top["pressure"].to_numpy() - bottom["pressure"].to_numpy()).max() < 1e-6 * peak
+    assert np.abs(top["shear"].to_numpy() - bottom["shear"].to_numpy()).max() < 1e-6 * peak
+
+
+@needs_freefem
+def test_forward_slip_at_the_free_gap(dpc_run):
+    """Rolling with friction: past the neutral point the powder moves faster than the roll, so at
+    the traction-free gap it leaves above the roll speed and, by mass conservation, below the density
+    the a-priori balance (powder at roll speed) asks; the neutral point lies between the gap and the
+    inlet face, and the gap density above the feed's."""
+    cfg, summary, _ = dpc_run
+    rho_in = float(cfg["fem"]["inlet_relative_density"])
+    assert rho_in < summary["gap_density"] < summary["gap_density_mass_balance"]
+    assert 0.0 < summary["neutral_angle_deg"] < summary["roll_entry_angle_deg"]
+    assert summary["roll_entry_angle_deg"] == pytest.approx(float(cfg["fem"]["dpc"]["inlet_angle_deg"]), rel=1e-9)
+    assert summary["gap_pressure_Pa"] > 0 and summary["roll_force_per_width_N_per_m"] > 0
+
+
+@needs_freefem
+def test_newton_jacobian_is_the_derivative_of_the_residual(tmp_path):
+    """Finite differences of the FE residual along the Newton direction (the first step's third
+    iterate, nip prefilled, no elastic share in the Jacobian) approach J d linearly in the step
+    (first-order differences of a smooth residual), to 1e-3 of |J d| at eps = 1e-3. This holds only
+    if the stress update is one smooth function of the velocity (no substep change between
+    evaluations) and the Jacobian is its derivative; with substep changes the error grew as 1/eps."""
+    from bench_dpc_roll2d import bench_config, run
+
+    cfg = bench_config(0.002, (11, 16), 1, 0.1, 1e-6, 0.0, None, 0, None, None, None, None, None, None, None)
+    summary = run(tmp_path, cfg, prefill=0.573, jacobian_check_step=1)
+    check = dict(summary["jacobian_check"])
+    assert "stopped" not in summary and summary["spinup_steps"] == 1
+    assert check[1e-3] < 1e-3
+    assert check[1e-3] < 0.1 * check[1e-1] and check[1e-2] < 0.3 * check[1e-1]   # falls with eps

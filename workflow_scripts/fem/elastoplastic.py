@@ -1,0 +1,104 @@
+"""The elastoplastic compaction model of the plane-strain FEM (``fem.model: dpc``; docs/method.md §6).
+
+The density-dependent Drucker-Prager Cap of Mazor et al. (2018), Eqs. 1-5, with elasticity E(rho_p),
+nu(rho_p) and hardening by the plastic density only, solved Eulerian in local pseudo-time to the
+steady state under the period-mean feed (``freefem/fem/plane_strain/elastoplastic.edp``). The stage
+contract is the barotropic model's (:mod:`workflow_scripts.fem.plane_strain` runs both); this module
+holds what differs: the FreeFEM parameters of ``fem.dpc`` and the inlet face.
+
+The domain (DECISION, docs/decisions.md "Elastoplastic DPC in the roll FEM"): the region between
+the rolls, its inlet face spanning the roll surfaces at the roll angle ``fem.dpc.inlet_angle_deg``
+from the narrowest gap (Mazor's FEM domain), not the chamber section at z1. The inlet file stays the
+workflow's (nodes across the chamber section at z1); :func:`map_inlet_to_face` carries it onto the
+face node by node, conserving the volume flux. With ``fem.dpc.inlet: flux`` only the face's total
+flux is held: the velocity profile is free and a uniform feed pressure is its Lagrange multiplier.
+"""
+import math
+from typing import Mapping
+
+import numpy as np
+
+SCRIPT_NAME = "elastoplastic.edp"
+INLET_MODES = ("velocity", "flux")
+
+
+def inlet_face(cfg: Mapping, angle_deg: float) -> dict:
+    """The inlet face at roll angle ``angle_deg`` from the narrowest gap: axial position
+    ``zInlet`` [m] and half height ``inletHalf`` [m] (the roll surfaces' distance from the axis there).
+
+    Raises ValueError if the face does not lie between the rolls, i.e. upstream of where the rolls
+    meet the chamber walls (the chamber section is then the barotropic model's domain)."""
+    geo = cfg["geometry"]
+    radius = 0.5 * float(geo["rolls"]["diameter"])
+    theta = math.radians(float(angle_deg))
+    half = radius + 0.5 * float(geo["rolls"]["gap"]) - radius * math.cos(theta)
+    chamber_half = 0.5 * float(geo["chamber"]["side"])
+    if not (0.0 < theta < 0.5 * math.pi) or half >= chamber_half:
+        entry = math.degrees(math.acos((radius + 0.5 * float(geo["rolls"]["gap"]) - chamber_half) / radius))
+        raise ValueError(f"fem.dpc.inlet_angle_deg = {angle_deg}: must lie in (0, {entry:.4g}) deg, where the "
+                         f"rolls are inside the chamber (geometry.rolls, geometry.chamber.side)")
+    return {"zInlet": float(geo["rolls"]["center_z"]) - radius * math.sin(theta), "inletHalf": half}
+
+
+def map_inlet_to_face(nodes: np.ndarray, vz: np.ndarray, chamber_half: float,
+                      face_half: float) -> tuple[np.ndarray, np.ndarray]:
+    """Inlet nodes and axial velocities on the face from those across the chamber section.
+
+    Node k at y_k moves to y_k h / H (h the face's, H the chamber's half height) and its velocity
+    scales by H / h, so every segment between two nodes, and the whole face, carries the same volume
+    flux per width [m^2/s] as in the chamber section (the piecewise-linear profile's integral scales
+    exactly). ``nodes`` (n, 2): x, y [m]; ``vz`` (phases, n) [m/s]."""
+    nodes = np.asarray(nodes, float)
+    ratio = float(face_half) / float(chamber_half)
+    return np.column_stack([nodes[:, 0], nodes[:, 1] * ratio]), np.asarray(vz, float) / ratio
+
+
+def elastoplastic_parameters(cfg: Mapping) -> dict:
+    """FreeFEM parameters of the elastoplastic model (names as in freefem/fem/plane_strain/
+    elastoplastic*.idp), added to :func:`workflow_scripts.fem.plane_strain.fem_parameters`' from
+    ``fem.dpc``; ``zInlet`` moves to the inlet face."""
+    dpc = cfg["fem"]["dpc"]
+    mode = dpc["inlet"]
+    if mode not in INLET_MODES:
+        raise ValueError(f"fem.dpc.inlet = {mode!r}: must be one of {INLET_MODES}")
+    rho_in = float(cfg["fem"]["inlet_relative_density"])
+    floor = float(dpc["density_floor"])
+    face = inlet_face(cfg, float(dpc["inlet_angle_deg"]))
+    return {
+        "zInlet": face["zInlet"],
+        "dtSpinup": float(dpc["max_local_step"]),
+        "nSpinupMax": int(dpc["max_steps"]),
+        "spinupTol": float(dpc["steady_tolerance"]),
+        "nlMaxIter": int(dpc["max_newton_iterations"]),
+        "vtkEvery": int(cfg["fem"]["output"]["spinup_vtk_every"]),   # snapshots of the pseudo-time steps
+        "dpcRollCfl": float(dpc["cfl"]),
+        "dpcRollNewtonTol": float(dpc["newton_tolerance"]),
+        "dpcRollJacobianElastic": float(dpc["jacobian_elastic"]),
+        "dpcRollInletMode": INLET_MODES.index(mode),
+        "dpcRollInletPressure": float(dpc["inlet_pressure"]),
+        # the return's density floor (materials.dpc.dilatancy_factor): a number, negative = the feed density
+        "dpcDensityFloor": rho_in if floor < 0 else floor,
+        "dpcFloorFade": float(dpc["floor_fade"]),
+        # development options (bench/bench_dpc_roll2d.py sets them)
+        "dpcRollJacobianCheckStep": 0,
+        "dpcRollHardenAbove": 0,
+        "dpcRollRestartDir": "",
+    }
+
+
+def elastoplastic_summary(info: Mapping, steps, params: Mapping) -> dict:
+    """Summary keys of the elastoplastic model beyond the shared ones: the inlet face, the feed
+    pressure the flux inlet needed (negative: the face has to pull the powder in, the nip is starved
+    at that face), the plastic-density range and the cells whose return needed substeps."""
+    rec = steps[steps["phase"] == "record"].iloc[-1]
+    return {
+        "inlet_face_angle_deg": float(info["roll_entry_angle_deg"]),
+        "inlet_face_half_height_m": float(info["inlet_half_height"]),
+        "inlet_mode": INLET_MODES[int(params["dpcRollInletMode"])],
+        "feed_pressure_Pa": float(info["feed_pressure"]),
+        "plastic_density_min": float(rec["plastic_density_min"]),
+        "plastic_density_max": float(rec["plastic_density_max"]),
+        "plastic_cells": int(rec["plastic_cells"]),
+        "substepped_cells": int(rec["substepped_cells"]),
+        "density_floor": float(params["dpcDensityFloor"]),
+    }
