@@ -10,8 +10,11 @@
 #   {RESULTS}/fem/solver_history.csv  every step of every phase (spin-up, settle, transient, record)
 #   {RESULTS}/fem/*.parquet           the four tables above as Parquet (full precision)
 #   {RESULTS}/fem/vtk/                .vtu snapshots (relative density, p, q, velocity)
+#   {RESULTS}/fem/gap_section.csv     fem.model dpc: the gap section's cells and their elastic unloading
+#                                     (the ribbon's springback; summary keys ribbon_relaxed_*)
 # fem.dimension chooses the solver: 2 = plane strain (freefem/fem/plane_strain), 3 = the full-width
-# chamber (freefem/fem/three_d).
+# chamber (freefem/fem/three_d); fem.model the compaction model: barotropic (both) or dpc (the
+# elastoplastic DPC, plane strain, steady: freefem/fem/plane_strain/elastoplastic.edp).
 
 FEM_DIR = f"{RESULTS}/fem"
 

@@ -17,7 +17,7 @@ import pytest
 from workflow_scripts.common.config import load_config
 from workflow_scripts.common.validation import ConfigError, validate_config
 from workflow_scripts.feed.inlet_field import make_feed, write_inlet_velocity
-from workflow_scripts.fem.elastoplastic import inlet_face, map_inlet_to_face
+from workflow_scripts.fem.elastoplastic import elastic_unloading, inlet_face, map_inlet_to_face, springback_summary
 from workflow_scripts.fem.solve import run_fem
 
 SCENES = ("uniform-feed-dpc",)
@@ -58,6 +58,26 @@ def test_face_mapping_conserves_the_volume_flux_of_every_segment():
         seg = 0.5 * (vz[phase, 1:] + vz[phase, :-1]) * np.diff(y)
         new_seg = 0.5 * (new_vz[phase, 1:] + new_vz[phase, :-1]) * np.diff(new_nodes[:, 1])
         np.testing.assert_allclose(new_seg, seg, rtol=1e-13)
+
+
+def test_elastic_unloading_inverts_isotropic_elasticity():
+    """Two cells at E = 100 MPa, nu = 0.25: a uniaxial stress -s across the ribbon recovers
+    eps_yy = -s/E and eps_zz = eps_xx = nu s/E; a hydrostatic pressure p recovers the volume
+    strain -p/K, K = E / (3 (1 - 2 nu)); each relaxed density is rho exp(tr eps_e), and the section's
+    relaxed thickness sums the two cells' stretches exp(-eps_yy)."""
+    E, nu, s, p = 1.0e8, 0.25, 2.0e6, 3.0e6
+    section = pd.DataFrame({"y": [-0.5e-3, 0.5e-3], "length": [1e-3, 1e-3], "rho": [0.6, 0.6],
+                            "rho_plastic": [0.59, 0.59], "sigma_zz": [0.0, -p], "sigma_yy": [-s, -p],
+                            "sigma_xx": [0.0, -p], "sigma_zy": [0.0, 0.0]})
+    out = elastic_unloading(section, lambda r: np.full_like(r, E), lambda r: np.full_like(r, nu))
+    uni, hyd = out.iloc[0], out.iloc[1]
+    assert uni["eps_yy"] == pytest.approx(-s / E, rel=1e-12)
+    assert uni["eps_zz"] == pytest.approx(nu * s / E, rel=1e-12) and uni["eps_xx"] == pytest.approx(nu * s / E, rel=1e-12)
+    assert hyd["elastic_volume_strain"] == pytest.approx(-p / (E / (3 * (1 - 2 * nu))), rel=1e-12)
+    np.testing.assert_allclose(out["rho_relaxed"], 0.6 * np.exp(out["elastic_volume_strain"]), rtol=1e-14)
+    summary = springback_summary(out, 2e-3)
+    assert summary["ribbon_relaxed_thickness_m"] == pytest.approx(1e-3 * (np.exp(s / E) + np.exp(-hyd["eps_yy"])), rel=1e-12)
+    assert summary["ribbon_relaxed_density"] < 0.6
 
 
 def test_config_refuses_what_the_elastoplastic_model_cannot_run():
@@ -111,6 +131,20 @@ def test_forward_slip_at_the_free_gap(dpc_run):
     assert 0.0 < summary["neutral_angle_deg"] < summary["roll_entry_angle_deg"]
     assert summary["roll_entry_angle_deg"] == pytest.approx(float(cfg["fem"]["dpc"]["inlet_angle_deg"]), rel=1e-9)
     assert summary["gap_pressure_Pa"] > 0 and summary["roll_force_per_width_N_per_m"] > 0
+
+
+@needs_freefem
+def test_ribbon_springs_back_when_it_leaves_the_rolls(dpc_run):
+    """Unloaded from the compressed gap section, the ribbon grows thicker than the gap and less dense
+    than in the gap (it recovers compressive elastic strain only), but stays denser than the feed
+    (the plastic compaction is irreversible); the stage writes the per-cell unloading."""
+    cfg, summary, out = dpc_run
+    rho_in = float(cfg["fem"]["inlet_relative_density"])
+    assert rho_in < summary["ribbon_relaxed_density"] < summary["gap_density"]
+    assert summary["ribbon_thickness_springback"] > 0
+    section = pd.read_csv(out / "gap_section.csv")
+    assert (section["elastic_volume_strain"] < 0).all()
+    assert section["length"].sum() == pytest.approx(float(cfg["geometry"]["rolls"]["gap"]), rel=1e-9)
 
 
 @needs_freefem

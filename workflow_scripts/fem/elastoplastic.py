@@ -17,6 +17,7 @@ import math
 from typing import Mapping
 
 import numpy as np
+import pandas as pd
 
 SCRIPT_NAME = "elastoplastic.edp"
 INLET_MODES = ("velocity", "flux")
@@ -84,6 +85,47 @@ def elastoplastic_parameters(cfg: Mapping) -> dict:
         "dpcRollHardenAbove": 0,
         "dpcRollRestartDir": "",
     }
+
+
+def elastic_unloading(section: pd.DataFrame, youngs_modulus, poisson_ratio) -> pd.DataFrame:
+    """The ribbon's springback: every cell of the gap section unloaded to zero stress (beyond the paper).
+
+    Elasticity is secant, sigma = C(rho_p) : eps_e (workflow_scripts.materials.dpc), and rho =
+    rho_p exp(-tr eps_e); zero stress lies inside the DPC surface (the shear line's cohesion d > 0 at
+    p = 0), so the unloading is elastic and recovers eps_e = C(rho_p)^-1 sigma in full:
+    eps_ii = ((1 + nu) sigma_ii - nu tr sigma) / E (tension positive). Per cell: the relaxed density
+    rho exp(tr eps_e) and the thickness stretch exp(-eps_yy) across the ribbon.
+
+    ``section``: columns length [m], rho, rho_plastic, sigma_zz, sigma_yy, sigma_xx, sigma_zy [Pa]
+    (freefem/fem/plane_strain/elastoplastic_output.idp, gap_section.csv); ``youngs_modulus``,
+    ``poisson_ratio``: functions of the relative density. Returns the section with eps_zz, eps_yy,
+    eps_xx, elastic_volume_strain, rho_relaxed and thickness_stretch added.
+    """
+    out = section.copy()
+    rho_p = out["rho_plastic"].to_numpy(float)
+    E, nu = np.asarray(youngs_modulus(rho_p), float), np.asarray(poisson_ratio(rho_p), float)
+    normal = out[["sigma_zz", "sigma_yy", "sigma_xx"]].to_numpy(float)
+    trace = normal.sum(axis=1)
+    eps = ((1.0 + nu)[:, None] * normal - (nu * trace)[:, None]) / E[:, None]
+    out["eps_zz"], out["eps_yy"], out["eps_xx"] = eps[:, 0], eps[:, 1], eps[:, 2]
+    out["elastic_volume_strain"] = eps.sum(axis=1)
+    out["rho_relaxed"] = out["rho"] * np.exp(out["elastic_volume_strain"])
+    out["thickness_stretch"] = np.exp(-out["eps_yy"])
+    return out
+
+
+def springback_summary(unloaded: pd.DataFrame, gap_width: float) -> dict:
+    """Section values of :func:`elastic_unloading`: the relaxed ribbon density (the section's mass
+    over its relaxed volume), the relaxed thickness (the integral of the thickness stretch across
+    the gap) and its springback over the gap width."""
+    length = unloaded["length"].to_numpy(float)
+    mass = float(np.sum(unloaded["rho"] * length))
+    relaxed_volume = float(np.sum(length * np.exp(-unloaded["elastic_volume_strain"])))
+    thickness = float(np.sum(length * unloaded["thickness_stretch"]))
+    return {"ribbon_relaxed_density": mass / relaxed_volume,
+            "ribbon_relaxed_thickness_m": thickness,
+            "ribbon_thickness_springback": thickness / float(gap_width) - 1.0,
+            "gap_section_plastic_density": float(np.sum(unloaded["rho_plastic"] * length) / np.sum(length))}
 
 
 def elastoplastic_summary(info: Mapping, steps, params: Mapping) -> dict:

@@ -193,13 +193,20 @@ def transient_parameters(cfg: Mapping, vz: np.ndarray, period: float) -> dict:
                                                 / (settle_step if settle_step > 0 else step) - 1e-9))}
 
 
-def material_parameters(cfg: Mapping) -> dict:
-    from workflow_scripts.materials.dpc import load_material, material_freefem_params
+def fem_material(cfg: Mapping):
+    """The DPC material of fem.material (a path relative to the repository root, or absolute)."""
+    from workflow_scripts.materials.dpc import load_material
 
     path = Path(cfg["fem"]["material"])
     if not path.is_absolute():
         path = REPO_ROOT / path
-    return dict(material_freefem_params(load_material(path)))
+    return load_material(path)
+
+
+def material_parameters(cfg: Mapping) -> dict:
+    from workflow_scripts.materials.dpc import material_freefem_params
+
+    return dict(material_freefem_params(fem_material(cfg)))
 
 
 # -------------------------------------------------------------------------- post-processing
@@ -352,8 +359,10 @@ def write_stage_tables(out_dir: Path, gap: pd.DataFrame, profile: pd.DataFrame, 
 
 
 def convert_outputs(run_dir: Path, out_dir: Path, params: Mapping, balance: Mapping,
-                    wall_seconds: float, threshold: float = 0.95, model: str = "barotropic") -> dict:
-    """Check FreeFEM's raw tables and write the stage outputs; returns the summary."""
+                    wall_seconds: float, threshold: float = 0.95, model: str = "barotropic",
+                    material=None) -> dict:
+    """Check FreeFEM's raw tables and write the stage outputs; returns the summary. ``material``
+    (workflow_scripts.materials.dpc.Material): fem.model dpc's elasticity for the ribbon's springback."""
     steps = pd.read_csv(run_dir / "steps.csv")
     roll = pd.read_csv(run_dir / "roll_raw.csv")
     info = _read_info(run_dir / "info.txt")
@@ -413,6 +422,11 @@ def convert_outputs(run_dir: Path, out_dir: Path, params: Mapping, balance: Mapp
         **material_range_record(info, gap["rho"], params),
         **(elastoplastic.elastoplastic_summary(info, steps, params) if model == "dpc" else {}),
     }
+    if model == "dpc":   # the ribbon's elastic unloading from the gap section (beyond the paper)
+        unloaded = elastoplastic.elastic_unloading(pd.read_csv(run_dir / "gap_section.csv"),
+                                                   material.youngs_modulus, material.poisson_ratio)
+        summary.update(elastoplastic.springback_summary(unloaded, params["gapWidth"]))
+        write_csv_atomic(unloaded, out_dir / "gap_section.csv")
     write_stage_tables(out_dir, gap, profile, mass, summary, steps)
     return summary
 
@@ -600,7 +614,8 @@ def run_fem2d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
     write_params_idp(run_dir / "params.idp", params, header=f"rollsim FEM, scene {cfg.get('scene', '?')}")
     wall = run_fem_script(script, run_dir, log, echo, cfg)
     summary = convert_outputs(run_dir, out_dir, params, balance, wall,
-                              threshold=float(cfg["fem"]["output"]["slip_threshold"]), model=model)
+                              threshold=float(cfg["fem"]["output"]["slip_threshold"]), model=model,
+                              material=fem_material(cfg) if model == "dpc" else None)
     vtk_out = out_dir / "vtk"
     if vtk_out.exists():
         shutil.rmtree(vtk_out)
