@@ -280,6 +280,7 @@ properties:
           inlet_ny: {type: integer, minimum: 2, maximum: 1000}
           n_axial: {type: integer, minimum: 2, maximum: 2000}
           roll_grading: {type: number, exclusiveMinimum: 1, maximum: 1000, default: 8.0, description: "-, 2-D: roll-arc segment length at the entry / at the gap"}
+          pattern: {enum: [union_jack, criss_cross], default: union_jack, description: "2-D: each mapped cell split into two triangles (alternating diagonals) or four at its centre"}
           velocity_element_3d: {enum: [P1, P1b, P2], default: P2, description: "3-D velocity finite element (freefem/fem/three_d): P2, P1b mini element, P1 (cheapest; overshoots to rho = 1 at the gap)"}
       outlet: {enum: [traction_free, roll_speed], default: traction_free, description: "2-D outlet at the narrowest gap: traction-free or u_z = omega R"}
       time:

@@ -75,10 +75,16 @@ def inlet_feed_input(wildcards):
 
 def fem_freefem_sources():
     """The FreeFEM files the FEM of this scene's dimension reads (rerun trigger of fem_solve):
-    every shared include and the dimension's own folder."""
+    every shared include and the dimension's own folder; the elastoplastic model (fem.model dpc) also
+    the compiled return map's source."""
     root = REPO / "freefem"
     folder = root / "fem" / ("plane_strain" if int(config["fem"]["dimension"]) == 2 else "three_d")
-    return sorted(str(p) for p in (root / "common").glob("*.idp")) + sorted(str(p) for p in folder.glob("*.[ie]dp"))
+    plugins = sorted(str(p) for p in (root / "plugins").glob("*.cpp")) if config["fem"].get("model") == "dpc" else []
+    return (
+        sorted(str(p) for p in (root / "common").glob("*.idp"))
+        + sorted(str(p) for p in folder.glob("*.[ie]dp"))
+        + plugins
+    )
 
 
 def fem_material_path():

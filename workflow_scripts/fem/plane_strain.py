@@ -121,6 +121,7 @@ def fem_parameters(cfg: Mapping, inlet_file: str | Path) -> dict:
         "inletNy": int(mesh["inlet_ny"]),
         "nRollSeg": int(mesh["n_axial"]),
         "rollGrading": grading,
+        "meshCrissCross": int(mesh.get("pattern", "union_jack") == "criss_cross"),
         "dtRecord": step,
         "nRecord": n_record,
         "steadyOnly": int(mode == "steady"),
