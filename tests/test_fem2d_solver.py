@@ -31,11 +31,11 @@ pytestmark = [pytest.mark.tool,
 FEED = 2e-3   # m/s: rho_gap = 0.573 by the mass balance, inside (rho_in, 1)
 
 
-def tiny_config(**solver):
+def tiny_config(pattern="union_jack", **solver):
     return validate_config(load_config({
         "scene": "femtest",
         "feed": {"source": "uniform", "uniform_velocity": FEED},
-        "fem": {"dimension": 2, "mesh": {"inlet_ny": 11, "n_axial": 16},
+        "fem": {"dimension": 2, "mesh": {"inlet_ny": 11, "n_axial": 16, "pattern": pattern},
                 "time": {"screw_periods": 0.08, "spinup_max_steps": 3},
                 "solver": {"max_iterations": 30, "tolerance": 1e-4, **solver},
                 "output": {"vtk_every": 1}}}))
@@ -48,9 +48,10 @@ def write_feed(cfg, path):
     return nodes, vz
 
 
-@pytest.fixture(scope="module")
-def mesh_run(tmp_path_factory):
-    cfg = tiny_config()
+@pytest.fixture(scope="module", params=["union_jack", "criss_cross"])
+def mesh_run(tmp_path_factory, request):
+    # both triangle patterns of fem.mesh.pattern on the same mapped grid
+    cfg = tiny_config(pattern=request.param)
     run = tmp_path_factory.mktemp("mesh")
     write_feed(cfg, run / "inlet_velocity.txt")
     params = fem_parameters(cfg, run / "inlet_velocity.txt")
