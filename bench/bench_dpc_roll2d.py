@@ -40,11 +40,12 @@ def bench_config(feed_velocity: float, mesh: tuple[int, int], steps: int, cfl: f
                  jacobian_elastic: float, slip_regularization: float | None, vtk_every: int,
                  roll_friction: float | None, inlet_angle_deg: float | None, outlet: str | None,
                  density_floor: float | None, floor_fade: float | None, inlet_pressure: float | None,
-                 inlet_mode: str | None) -> dict:
+                 inlet_mode: str | None, carry_order: int | None = None) -> dict:
     """The validated uniform-feed-dpc config with the bench's settings (None: the scene's)."""
     dpc = {"max_steps": steps, "cfl": cfl, "newton_tolerance": newton_tol, "jacobian_elastic": jacobian_elastic}
     for key, value in (("inlet_angle_deg", inlet_angle_deg), ("density_floor", density_floor),
-                       ("floor_fade", floor_fade), ("inlet_pressure", inlet_pressure), ("inlet", inlet_mode)):
+                       ("floor_fade", floor_fade), ("inlet_pressure", inlet_pressure), ("inlet", inlet_mode),
+                       ("carry_order", carry_order)):
         if value is not None:
             dpc[key] = value
     fem = {"mesh": {"inlet_ny": mesh[0], "n_axial": mesh[1]}, "dpc": dpc,
@@ -111,10 +112,12 @@ def main(argv=None) -> int:
                          "velocity: the feed's axial velocity prescribed")
     ap.add_argument("--restart-from", type=Path, default=None,
                     help="start from the last state of another run on the same mesh (its --out)")
+    ap.add_argument("--carry-order", type=int, choices=(1, 2), default=None,
+                    help="upwind order of carrying the stress and plastic density (2: linear reconstruction)")
     a = ap.parse_args(argv)
     cfg = bench_config(a.feed_velocity, tuple(a.mesh), a.steps, a.cfl, a.newton_tol, a.jacobian_elastic,
                        a.slip_regularization, a.vtk_every, a.roll_friction, a.inlet_angle, a.outlet,
-                       a.density_floor, a.floor_fade, a.inlet_pressure, a.inlet)
+                       a.density_floor, a.floor_fade, a.inlet_pressure, a.inlet, a.carry_order)
     s = run(a.out, cfg, a.prefill, a.jacobian_check_step, a.harden_above, a.restart_from)
     print(json.dumps({k: s[k] for k in (*REPORTED, "stopped", "jacobian_check") if k in s}, indent=2))
     return 0

@@ -249,6 +249,7 @@ fem:
     newton_tolerance: 1.0e-6  # -, |du| / |u|
     max_newton_iterations: 40
     jacobian_elastic: 1.0e-3  # -, keeps cells at the tension apex (zero tangent) solvable
+    carry_order: 2            # upwind order of carrying the stress and plastic density (1 | 2)
     # The Coulomb regularisation is fem.solver.slip_regularization's (1e-3). Measured (11 x 16):
     # 1e-2 -> 1e-3 moves the gap pressure -0.8 %, the peak +0.7 %, the force -0.2 %; 1e-3 -> 1e-4
     # -0.07 %, +0.07 %, -0.02 % (and 1.5 x the time).

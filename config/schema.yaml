@@ -272,6 +272,7 @@ properties:
           newton_tolerance: {type: number, exclusiveMinimum: 0, maximum: 1, description: "-, relative velocity update |du| / |u| that ends a step's Newton iteration"}
           max_newton_iterations: {type: integer, minimum: 1, maximum: 1000}
           jacobian_elastic: {$ref: "#/$defs/nonnegative", maximum: 1, description: "-, fraction of the elastic stiffness added to the Jacobian (not the residual)"}
+          carry_order: {enum: [1, 2], description: "upwind order of carrying the stress and plastic density with the powder: 1 (cell values) or 2 (linear reconstruction, deferred correction)"}
       mesh:
         type: object
         additionalProperties: false

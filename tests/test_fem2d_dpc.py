@@ -148,6 +148,19 @@ def test_ribbon_springs_back_when_it_leaves_the_rolls(dpc_run):
 
 
 @needs_freefem
+def test_relaxed_ribbon_density_is_the_plastic_density(dpc_run):
+    """The model's kinematics, rho = rho_p exp(-tr eps_e): unloaded to zero stress, the ribbon's
+    density is its plastic density. The stage computes the two from different fields (rho from the
+    conservative density transport and the elastic strain of the stress, rho_p from the carried
+    plastic density), so their agreement checks the transports against each other. Bound 0.5 %:
+    the first-order density transport's own mesh error on this mesh (the gap density moves 0.1 %
+    per refinement and ~0.3 % to its limit, docs/verification.md); with the first-order carry of rho_p
+    the two were 1.1 % apart."""
+    _, summary, _ = dpc_run
+    assert summary["ribbon_relaxed_density"] == pytest.approx(summary["gap_section_plastic_density"], rel=5e-3)
+
+
+@needs_freefem
 def test_newton_jacobian_is_the_derivative_of_the_residual(tmp_path):
     """Finite differences of the FE residual along the Newton direction (the first step's third
     iterate, nip prefilled, no elastic share in the Jacobian) approach J d linearly in the step

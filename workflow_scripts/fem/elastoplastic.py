@@ -80,6 +80,7 @@ def elastoplastic_parameters(cfg: Mapping) -> dict:
         # the return's density floor (materials.dpc.dilatancy_factor): a number, negative = the feed density
         "dpcDensityFloor": rho_in if floor < 0 else floor,
         "dpcFloorFade": float(dpc["floor_fade"]),
+        "dpcRollCarryOrder": int(dpc["carry_order"]),
         # development options (bench/bench_dpc_roll2d.py sets them)
         "dpcRollJacobianCheckStep": 0,
         "dpcRollHardenAbove": 0,
