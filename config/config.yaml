@@ -249,7 +249,10 @@ fem:
     newton_tolerance: 1.0e-6  # -, |du| / |u|
     max_newton_iterations: 40
     jacobian_elastic: 1.0e-3  # -, keeps cells at the tension apex (zero tangent) solvable
-    carry_order: 2            # upwind order of carrying the stress and plastic density (1 | 2)
+    # upwind order of carrying the stress and plastic density with the powder (1 | 2). DECISION 2:
+    # with 1 the roll force fell 2-3 % per refinement (107.8 / 104.7 / 102.4 kN/m on 9x12 / 13x18 /
+    # 19x27), with 2 it is flat to 0.5 % (97.6 / 98.0 / 97.6), at 15-20 % more time per step
+    carry_order: 2
     # The Coulomb regularisation is fem.solver.slip_regularization's (1e-3). Measured (11 x 16):
     # 1e-2 -> 1e-3 moves the gap pressure -0.8 %, the peak +0.7 %, the force -0.2 %; 1e-3 -> 1e-4
     # -0.07 %, +0.07 %, -0.02 % (and 1.5 x the time).

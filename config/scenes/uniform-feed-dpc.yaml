@@ -14,8 +14,10 @@ compaction:
 fem:
   dimension: 2
   model: dpc
-  # the CI mesh (11 inlet nodes, 16 graded roll-arc segments): ~20 s on the 2-core VM
-  mesh: {inlet_ny: 11, n_axial: 16}
+  # the CI mesh (11 inlet nodes, 16 graded roll-arc segments), each cell four triangles: the
+  # criss-cross pattern's gap pressure converges with order 2.2, the union jack's alternates with
+  # the parity of the roll-arc segments (docs/decisions.md); ~65 s on the 2-core VM
+  mesh: {inlet_ny: 11, n_axial: 16, pattern: criss_cross}
   # the steady state is the answer; the nip starts at the feed density (no prefill), so the gap
   # density comes from the flow itself
   time: {mode: steady, screw_periods: 1, prefill_nip: false}
