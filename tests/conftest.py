@@ -16,6 +16,7 @@ SLOW_FIRST = (
     "test_faults.py",
     "test_fem3d_uniform.py",
     "test_crosscheck_rule.py",
+    "test_fem2d_dpc.py",
     "test_reproducible.py",
     "test_bad_inputs.py",
     "test_fem_stress.py",

@@ -1,6 +1,6 @@
 """The elastoplastic plane-strain FEM (fem.model dpc, freefem/fem/plane_strain/elastoplastic.edp).
 
-On the uniform-feed-dpc scene (the CI mesh, 11 x 16; the inlet face between the rolls at 12.5 deg,
+On the uniform-feed-dpc scene (the CI mesh, 11 x 16, union jack; the inlet face between the rolls at 12.5 deg,
 the feed flux held; the nip starts at the feed density, fem.time.prefill_nip off): the stage reaches
 a steady state in which mass leaves at the rate it enters, the two rolls carry mirror-image
 tractions, the powder leaves the traction-free gap faster than the roll surface (so the gap density
@@ -36,7 +36,9 @@ def dpc_config(**fem):
 @pytest.fixture(scope="module")
 def dpc_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("dpc")
-    cfg = dpc_config()
+    # the scene's grid as union jack (two triangles per cell): the same physics in about a third
+    # of the scene's criss-cross time
+    cfg = dpc_config(mesh={"pattern": "union_jack"})
     nodes, times, vz, period, meta = make_feed(cfg)
     inlet = write_inlet_velocity(tmp / "inlet_velocity.txt", nodes, times, vz, period, meta)
     summary = run_fem(cfg, inlet, tmp / "fem")    # raises FemError unless steady

@@ -14,10 +14,13 @@ face node by node, conserving the volume flux. With ``fem.dpc.inlet: flux`` only
 flux is held: the velocity profile is free and a uniform feed pressure is its Lagrange multiplier.
 """
 import math
+from pathlib import Path
 from typing import Mapping
 
 import numpy as np
 import pandas as pd
+
+from workflow_scripts.feed.inlet_field import write_inlet_velocity
 
 SCRIPT_NAME = "elastoplastic.edp"
 INLET_MODES = ("velocity", "flux")
@@ -52,6 +55,16 @@ def map_inlet_to_face(nodes: np.ndarray, vz: np.ndarray, chamber_half: float,
     nodes = np.asarray(nodes, float)
     ratio = float(face_half) / float(chamber_half)
     return np.column_stack([nodes[:, 0], nodes[:, 1] * ratio]), np.asarray(vz, float) / ratio
+
+
+def write_face_inlet(cfg: Mapping, nodes: np.ndarray, times: np.ndarray, vz: np.ndarray, period: float,
+                     path: str | Path) -> Path:
+    """The inlet file on the face at ``fem.dpc.inlet_angle_deg`` (:func:`map_inlet_to_face` of the
+    workflow's inlet across the chamber section), written atomically to ``path``; its resolved path."""
+    face = inlet_face(cfg, float(cfg["fem"]["dpc"]["inlet_angle_deg"]))
+    face_nodes, face_vz = map_inlet_to_face(nodes, vz, 0.5 * float(cfg["geometry"]["chamber"]["side"]),
+                                            face["inletHalf"])
+    return write_inlet_velocity(path, face_nodes, times, face_vz, period).resolve()
 
 
 def elastoplastic_parameters(cfg: Mapping) -> dict:

@@ -56,7 +56,6 @@ from workflow_scripts.feed.inlet_field import (
     read_inlet_velocity,
     require_config_inlet_nodes,
     screw_period,
-    write_inlet_velocity,
 )
 from workflow_scripts.fem import elastoplastic
 from workflow_scripts.fem.balance import check_feed, physical_time_step
@@ -605,11 +604,7 @@ def run_fem2d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
     script = SCRIPT_2D
     if model == "dpc":
         params.update(elastoplastic.elastoplastic_parameters(cfg))
-        face_nodes, face_vz = elastoplastic.map_inlet_to_face(nodes, vz, params["chamberHalf"],
-                                                              elastoplastic.inlet_face(
-                                                                  cfg, cfg["fem"]["dpc"]["inlet_angle_deg"])["inletHalf"])
-        params["inletFile"] = str(write_inlet_velocity(run_dir / "inlet_face.txt", face_nodes, times, face_vz,
-                                                       period).resolve())
+        params["inletFile"] = str(elastoplastic.write_face_inlet(cfg, nodes, times, vz, period, run_dir / "inlet_face.txt"))
         script = SCRIPT_2D.with_name(elastoplastic.SCRIPT_NAME)
     params.update(extra_params or {})
     write_params_idp(run_dir / "params.idp", params, header=f"rollsim FEM, scene {cfg.get('scene', '?')}")
