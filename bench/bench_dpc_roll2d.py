@@ -36,26 +36,11 @@ REPORTED = ("spinup_converged", "spinup_steps", "gap_density", "gap_density_mass
             "substepped_cells", "wall_seconds")
 
 
-def bench_config(feed_velocity: float, mesh: tuple[int, int], steps: int, cfl: float, newton_tol: float,
-                 jacobian_elastic: float, slip_regularization: float | None, vtk_every: int,
-                 roll_friction: float | None, inlet_angle_deg: float | None, outlet: str | None,
-                 density_floor: float | None, floor_fade: float | None, inlet_pressure: float | None,
-                 inlet_mode: str | None, carry_order: int | None = None) -> dict:
-    """The validated uniform-feed-dpc config with the bench's settings (None: the scene's)."""
-    dpc = {"max_steps": steps, "cfl": cfl, "newton_tolerance": newton_tol, "jacobian_elastic": jacobian_elastic}
-    for key, value in (("inlet_angle_deg", inlet_angle_deg), ("density_floor", density_floor),
-                       ("floor_fade", floor_fade), ("inlet_pressure", inlet_pressure), ("inlet", inlet_mode),
-                       ("carry_order", carry_order)):
-        if value is not None:
-            dpc[key] = value
-    fem = {"mesh": {"inlet_ny": mesh[0], "n_axial": mesh[1]}, "dpc": dpc,
-           "output": {"spinup_vtk_every": vtk_every}}
-    if slip_regularization is not None:
-        fem["solver"] = {"slip_regularization": slip_regularization}
-    if roll_friction is not None:
-        fem["friction_roll"] = roll_friction
-    if outlet is not None:
-        fem["outlet"] = outlet
+def bench_config(feed_velocity: float = 0.002, mesh: tuple[int, int] = (11, 16), dpc: dict | None = None,
+                 fem: dict | None = None) -> dict:
+    """The validated uniform-feed-dpc config with a uniform feed of ``feed_velocity`` [m/s], the
+    mesh, and overrides of ``fem.dpc`` and ``fem`` (keys absent: the scene's)."""
+    fem = {**(fem or {}), "mesh": {"inlet_ny": mesh[0], "n_axial": mesh[1]}, "dpc": dict(dpc or {})}
     return validate_config(load_config(*SCENES, {"scene": "bench-dpc-roll2d",
                                                  "feed": {"uniform_velocity": feed_velocity}, "fem": fem}))
 
@@ -115,9 +100,14 @@ def main(argv=None) -> int:
     ap.add_argument("--carry-order", type=int, choices=(1, 2), default=None,
                     help="upwind order of carrying the stress and plastic density (2: linear reconstruction)")
     a = ap.parse_args(argv)
-    cfg = bench_config(a.feed_velocity, tuple(a.mesh), a.steps, a.cfl, a.newton_tol, a.jacobian_elastic,
-                       a.slip_regularization, a.vtk_every, a.roll_friction, a.inlet_angle, a.outlet,
-                       a.density_floor, a.floor_fade, a.inlet_pressure, a.inlet, a.carry_order)
+    dpc = {"max_steps": a.steps, "cfl": a.cfl, "newton_tolerance": a.newton_tol, "jacobian_elastic": a.jacobian_elastic,
+           "inlet_angle_deg": a.inlet_angle, "density_floor": a.density_floor, "floor_fade": a.floor_fade,
+           "inlet_pressure": a.inlet_pressure, "inlet": a.inlet, "carry_order": a.carry_order}
+    fem = {"output": {"spinup_vtk_every": a.vtk_every}, "solver": {"slip_regularization": a.slip_regularization},
+           "friction_roll": a.roll_friction, "outlet": a.outlet}
+    fem["solver"] = {k: v for k, v in fem["solver"].items() if v is not None}
+    cfg = bench_config(a.feed_velocity, tuple(a.mesh), {k: v for k, v in dpc.items() if v is not None},
+                       {k: v for k, v in fem.items() if v is not None})
     s = run(a.out, cfg, a.prefill, a.jacobian_check_step, a.harden_above, a.restart_from)
     print(json.dumps({k: s[k] for k in (*REPORTED, "stopped", "jacobian_check") if k in s}, indent=2))
     return 0

@@ -171,7 +171,8 @@ def test_newton_jacobian_is_the_derivative_of_the_residual(tmp_path):
     evaluations) and the Jacobian is its derivative; with substep changes the error grew as 1/eps."""
     from bench_dpc_roll2d import bench_config, run
 
-    cfg = bench_config(0.002, (11, 16), 1, 0.1, 1e-6, 0.0, None, 0, None, None, None, None, None, None, None)
+    cfg = bench_config(0.002, (11, 16), {"max_steps": 1, "cfl": 0.1, "newton_tolerance": 1e-6, "jacobian_elastic": 0.0},
+                       {"output": {"spinup_vtk_every": 0}})
     summary = run(tmp_path, cfg, prefill=0.573, jacobian_check_step=1)
     check = dict(summary["jacobian_check"])
     assert "stopped" not in summary and summary["spinup_steps"] == 1

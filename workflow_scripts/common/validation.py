@@ -62,6 +62,12 @@ def roll_meets_wall_z(roll_radius: float, gap: float, center_z: float, half_side
     return center_z - math.sqrt(roll_radius ** 2 - dy ** 2)
 
 
+def roll_entry_angle_deg(roll_radius: float, gap: float, center_z: float, half_side: float) -> float:
+    """Roll angle from the narrowest gap [deg] at which the roll surface meets the wall y = w/2
+    (z2 of :func:`roll_meets_wall_z`); NaN if it never does."""
+    return math.degrees(math.asin((center_z - roll_meets_wall_z(roll_radius, gap, center_z, half_side)) / roll_radius))
+
+
 def cg_grid_spacing(cfg: Mapping) -> tuple[float, float]:
     """(dx, dy) [m] of the coarse-graining grid: (l/(NX+1), l/(NY+1)) for the paper's layout
     (docs/method.md §4), (w/NX, w/NY) for the cell-centred full-section layout (coarse_graining.grid)."""
@@ -422,13 +428,14 @@ def check_fem_model(cfg: Mapping) -> list[ConfigProblem]:
     if fem["time"].get("mode") != "steady":
         out.append(ConfigProblem("fem.time.mode", fem["time"].get("mode"), "must be steady with fem.model = dpc "
                                  "(the elastoplastic model has no physical-time run yet; fem.model barotropic has)"))
-    from workflow_scripts.fem.elastoplastic import inlet_face
-
-    try:
-        inlet_face(cfg, float(fem["dpc"]["inlet_angle_deg"]))
-    except ValueError as exc:
+    rolls = cfg["geometry"]["rolls"]
+    entry = roll_entry_angle_deg(0.5 * float(rolls["diameter"]), float(rolls["gap"]), float(rolls["center_z"]),
+                                 0.5 * float(cfg["geometry"]["chamber"]["side"]))
+    angle = float(fem["dpc"]["inlet_angle_deg"])
+    if not angle < entry:   # (NaN: the rolls never meet the walls, refused by check_geometry)
         out.append(ConfigProblem("fem.dpc.inlet_angle_deg", fem["dpc"]["inlet_angle_deg"],
-                                 str(exc).split(": ", 1)[1]))
+                                 f"must lie in (0, {entry:.4g}) deg, where the rolls are inside the chamber "
+                                 "(geometry.rolls, geometry.chamber.side)"))
     return out
 
 

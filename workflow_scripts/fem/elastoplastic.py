@@ -20,6 +20,7 @@ from typing import Mapping
 import numpy as np
 import pandas as pd
 
+from workflow_scripts.common.validation import roll_entry_angle_deg
 from workflow_scripts.feed.inlet_field import write_inlet_velocity
 
 SCRIPT_NAME = "elastoplastic.edp"
@@ -32,16 +33,14 @@ def inlet_face(cfg: Mapping, angle_deg: float) -> dict:
 
     Raises ValueError if the face does not lie between the rolls, i.e. upstream of where the rolls
     meet the chamber walls (the chamber section is then the barotropic model's domain)."""
-    geo = cfg["geometry"]
-    radius = 0.5 * float(geo["rolls"]["diameter"])
-    theta = math.radians(float(angle_deg))
-    half = radius + 0.5 * float(geo["rolls"]["gap"]) - radius * math.cos(theta)
-    chamber_half = 0.5 * float(geo["chamber"]["side"])
-    if not (0.0 < theta < 0.5 * math.pi) or half >= chamber_half:
-        entry = math.degrees(math.acos((radius + 0.5 * float(geo["rolls"]["gap"]) - chamber_half) / radius))
+    rolls = cfg["geometry"]["rolls"]
+    radius, gap, center_z = 0.5 * float(rolls["diameter"]), float(rolls["gap"]), float(rolls["center_z"])
+    entry = roll_entry_angle_deg(radius, gap, center_z, 0.5 * float(cfg["geometry"]["chamber"]["side"]))
+    if not 0.0 < float(angle_deg) < entry:
         raise ValueError(f"fem.dpc.inlet_angle_deg = {angle_deg}: must lie in (0, {entry:.4g}) deg, where the "
                          f"rolls are inside the chamber (geometry.rolls, geometry.chamber.side)")
-    return {"zInlet": float(geo["rolls"]["center_z"]) - radius * math.sin(theta), "inletHalf": half}
+    theta = math.radians(float(angle_deg))
+    return {"zInlet": center_z - radius * math.sin(theta), "inletHalf": radius + 0.5 * gap - radius * math.cos(theta)}
 
 
 def map_inlet_to_face(nodes: np.ndarray, vz: np.ndarray, chamber_half: float,
@@ -72,9 +71,6 @@ def elastoplastic_parameters(cfg: Mapping) -> dict:
     elastoplastic*.idp), added to :func:`workflow_scripts.fem.plane_strain.fem_parameters`' from
     ``fem.dpc``; ``zInlet`` moves to the inlet face."""
     dpc = cfg["fem"]["dpc"]
-    mode = dpc["inlet"]
-    if mode not in INLET_MODES:
-        raise ValueError(f"fem.dpc.inlet = {mode!r}: must be one of {INLET_MODES}")
     rho_in = float(cfg["fem"]["inlet_relative_density"])
     floor = float(dpc["density_floor"])
     face = inlet_face(cfg, float(dpc["inlet_angle_deg"]))
@@ -88,7 +84,7 @@ def elastoplastic_parameters(cfg: Mapping) -> dict:
         "dpcRollCfl": float(dpc["cfl"]),
         "dpcRollNewtonTol": float(dpc["newton_tolerance"]),
         "dpcRollJacobianElastic": float(dpc["jacobian_elastic"]),
-        "dpcRollInletMode": INLET_MODES.index(mode),
+        "dpcRollInletMode": INLET_MODES.index(dpc["inlet"]),   # (fem.dpc.inlet: the schema's enum)
         "dpcRollInletPressure": float(dpc["inlet_pressure"]),
         # the return's density floor (materials.dpc.dilatancy_factor): a number, negative = the feed density
         "dpcDensityFloor": rho_in if floor < 0 else floor,

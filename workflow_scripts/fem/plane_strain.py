@@ -59,6 +59,7 @@ from workflow_scripts.feed.inlet_field import (
 )
 from workflow_scripts.fem import elastoplastic
 from workflow_scripts.fem.balance import check_feed, physical_time_step
+from workflow_scripts.materials.dpc import load_material, material_freefem_params
 
 SCRIPT_2D = FREEFEM_DIR / "fem" / "plane_strain" / "compaction2d.edp"
 
@@ -195,8 +196,6 @@ def transient_parameters(cfg: Mapping, vz: np.ndarray, period: float) -> dict:
 
 def fem_material(cfg: Mapping):
     """The DPC material of fem.material (a path relative to the repository root, or absolute)."""
-    from workflow_scripts.materials.dpc import load_material
-
     path = Path(cfg["fem"]["material"])
     if not path.is_absolute():
         path = REPO_ROOT / path
@@ -204,8 +203,6 @@ def fem_material(cfg: Mapping):
 
 
 def material_parameters(cfg: Mapping) -> dict:
-    from workflow_scripts.materials.dpc import material_freefem_params
-
     return dict(material_freefem_params(fem_material(cfg)))
 
 
@@ -583,7 +580,8 @@ def run_fem2d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
                          time_step=physical_time_step(cfg))
     params = fem_parameters(cfg, inlet_file)
     params.update(transient_parameters(cfg, vz, period))
-    params.update(material_parameters(cfg))
+    material = fem_material(cfg)
+    params.update(material_freefem_params(material))
     # DECISION (periodic feeds whose single phases the rolls could not take, e.g. a one-turn coarse
     # DEM feed asking rho_gap 0.01 ... 2.6 per phase): only the period mean is a condition (checked
     # above, docs/method.md §6); the powder in the nip buffers the phases. Such a feed is reported here, and
@@ -611,7 +609,7 @@ def run_fem2d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
     wall = run_fem_script(script, run_dir, log, echo, cfg)
     summary = convert_outputs(run_dir, out_dir, params, balance, wall,
                               threshold=float(cfg["fem"]["output"]["slip_threshold"]), model=model,
-                              material=fem_material(cfg) if model == "dpc" else None)
+                              material=material)
     vtk_out = out_dir / "vtk"
     if vtk_out.exists():
         shutil.rmtree(vtk_out)
