@@ -228,8 +228,9 @@ fem:
   # Compaction model. barotropic: every deforming cell pinned to the DPC cap, p = p_cap(rho, q), no
   # elasticity (both dimensions, steady and periodic; freefem/common/barotropic_cap.idp). dpc: the
   # elastoplastic density-dependent DPC (Mazor Eqs. 1-5: shear line, transition, cap, elasticity,
-  # irreversible hardening), plane strain, the steady state under the period-mean feed
-  # (fem.time.mode steady), on the region between the rolls (fem.dpc.inlet_angle_deg).
+  # irreversible hardening), plane strain, steady (local pseudo-time) or periodic (then physical
+  # time at fem.time.step, fem.dpc.max_gap_courant), on the region between the rolls
+  # (fem.dpc.inlet_angle_deg).
   model: barotropic
   dpc:
     # DECISION 12.5 deg with the flux inlet: the face where the screw has to push, not pull. The
@@ -253,6 +254,11 @@ fem:
     # with 1 the roll force fell 2-3 % per refinement (107.8 / 104.7 / 102.4 kN/m on 9x12 / 13x18 /
     # 19x27), with 2 it is flat to 0.5 % (97.6 / 98.0 / 97.6), at 15-20 % more time per step
     carry_order: 2
+    # fem.time.mode periodic: the largest roll speed x fem.time.step / gap cell (gap / (inlet_ny - 1)).
+    # DECISION 4: Newton converged on every step at 3.9 (11 x 16, dt 0.025 s) and on none at 7.9
+    # (dt 0.05 s: 40 iterations, the gap pressure fell to a fifth). Accuracy asks less: the roll force
+    # carries a first-order step error (bench/bench_dpc_time_step.py, docs/decisions.md)
+    max_gap_courant: 4.0
     # The Coulomb regularisation is fem.solver.slip_regularization's (1e-3). Measured (11 x 16):
     # 1e-2 -> 1e-3 moves the gap pressure -0.8 %, the peak +0.7 %, the force -0.2 %; 1e-3 -> 1e-4
     # -0.07 %, +0.07 %, -0.02 % (and 1.5 x the time).

@@ -254,7 +254,7 @@ properties:
       friction_cheek: {$ref: "#/$defs/nonnegative", maximum: 2}
       friction_chamber: {$ref: "#/$defs/nonnegative", maximum: 2, default: 0.0, description: "-, Coulomb friction of the chamber walls z1..z2 (Mazor: none)"}
       cap_flow_rule: {enum: [associated, corner], description: "where a deforming cell sits on the DPC cap (absent: associated in 3-D, corner in plane strain)"}
-      model: {enum: [barotropic, dpc], default: barotropic, description: "compaction model: barotropic (cap flow, both dimensions, steady and periodic) or dpc (elastoplastic density-dependent DPC; plane strain, fem.time.mode steady)"}
+      model: {enum: [barotropic, dpc], default: barotropic, description: "compaction model: barotropic (cap flow, both dimensions, steady and periodic) or dpc (elastoplastic density-dependent DPC; plane strain, steady and periodic)"}
       dpc:
         type: object
         additionalProperties: false
@@ -273,6 +273,7 @@ properties:
           max_newton_iterations: {type: integer, minimum: 1, maximum: 1000}
           jacobian_elastic: {$ref: "#/$defs/nonnegative", maximum: 1, description: "-, fraction of the elastic stiffness added to the Jacobian (not the residual)"}
           carry_order: {enum: [1, 2], description: "upwind order of carrying the stress and plastic density with the powder: 1 (cell values) or 2 (linear reconstruction, deferred correction)"}
+          max_gap_courant: {$ref: "#/$defs/positive", maximum: 100, description: "-, largest physical-time Courant number at the gap, roll speed x fem.time.step / (gap / (inlet_ny - 1)), fem.time.mode periodic"}
       mesh:
         type: object
         additionalProperties: false

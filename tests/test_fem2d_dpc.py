@@ -5,8 +5,10 @@ the feed flux held; the nip starts at the feed density, fem.time.prefill_nip off
 a steady state in which mass leaves at the rate it enters, the two rolls carry mirror-image
 tractions, the powder leaves the traction-free gap faster than the roll surface (so the gap density
 lies below the a-priori balance, which assumes the roll speed), and the neutral point lies between
-the gap and the inlet face. The Newton iteration's Jacobian is the derivative of its residual. The
-config refuses what the model cannot run before any solve.
+the gap and the inlet face. In physical time (fem.time.mode periodic) a pulsating feed becomes a
+periodic state that keeps the period's mass and the steady ribbon's mean density, and its pulsation
+reaches the gap. The Newton iteration's Jacobian is the derivative of its residual. The config
+refuses what the model cannot run before any solve.
 """
 import shutil
 
@@ -16,7 +18,7 @@ import pytest
 
 from workflow_scripts.common.config import load_config
 from workflow_scripts.common.validation import ConfigError, validate_config
-from workflow_scripts.feed.inlet_field import make_feed, write_inlet_velocity
+from workflow_scripts.feed.inlet_field import fem_inlet_nodes, make_feed, screw_period, write_inlet_velocity
 from workflow_scripts.fem.elastoplastic import elastic_unloading, inlet_face, map_inlet_to_face, springback_summary
 from workflow_scripts.fem.solve import run_fem
 
@@ -42,6 +44,27 @@ def dpc_run(tmp_path_factory):
     nodes, times, vz, period, meta = make_feed(cfg)
     inlet = write_inlet_velocity(tmp / "inlet_velocity.txt", nodes, times, vz, period, meta)
     summary = run_fem(cfg, inlet, tmp / "fem")    # raises FemError unless steady
+    return cfg, summary, tmp / "fem"
+
+
+PULSE = 0.1          # -, the feed's flow pulsation 1 + PULSE cos(2 pi t / T_S)
+PULSE_STEPS = 50     # physical-time steps per screw period (dt 0.025 s)
+
+
+@pytest.fixture(scope="module")
+def periodic_run(tmp_path_factory):
+    """The fixture's mesh and feed, its flow pulsating by +-10 % at the screw period (8 phases), in
+    physical time (fem.time.mode periodic): transient periods until periodic, one recorded period."""
+    tmp = tmp_path_factory.mktemp("dpc_periodic")
+    period = screw_period(dpc_config())
+    cfg = dpc_config(mesh={"pattern": "union_jack"}, output={"vtk_every": 0},
+                     time={"mode": "periodic", "screw_periods": 1, "step": period / PULSE_STEPS})
+    nodes = fem_inlet_nodes(cfg)
+    times = np.arange(8) * period / 8
+    flow = 1.0 + PULSE * np.cos(2 * np.pi * times / period)
+    vz = float(cfg["feed"]["uniform_velocity"]) * flow[:, None] * np.ones(len(nodes))[None, :]
+    inlet = write_inlet_velocity(tmp / "inlet_velocity.txt", nodes, times, vz, period)
+    summary = run_fem(cfg, inlet, tmp / "fem")    # raises FemError unless periodic with the period's mass kept
     return cfg, summary, tmp / "fem"
 
 
@@ -83,9 +106,10 @@ def test_elastic_unloading_inverts_isotropic_elasticity():
 
 
 def test_config_refuses_what_the_elastoplastic_model_cannot_run():
-    """Each refusal names the key, before any stage runs: 3-D, physical time, a face off the rolls."""
+    """Each refusal names the key, before any stage runs: 3-D, a face off the rolls, a physical time
+    step whose gap Courant number exceeds fem.dpc.max_gap_courant (the scene's 0.05 s: 7.9)."""
     for overlay, key in (({"dimension": 3}, "fem.dimension"),
-                         ({"time": {"mode": "periodic"}}, "fem.time.mode"),
+                         ({"time": {"mode": "periodic", "step": 0.05}}, "fem.time.step"),
                          ({"dpc": {"inlet_angle_deg": 70.0}}, "fem.dpc.inlet_angle_deg")):
         with pytest.raises(ConfigError) as err:
             dpc_config(**overlay)
@@ -178,3 +202,43 @@ def test_newton_jacobian_is_the_derivative_of_the_residual(tmp_path):
     assert "stopped" not in summary and summary["spinup_steps"] == 1
     assert check[1e-3] < 1e-3
     assert check[1e-3] < 0.1 * check[1e-1] and check[1e-2] < 0.3 * check[1e-1]   # falls with eps
+
+
+@needs_freefem
+def test_physical_time_becomes_periodic_and_keeps_the_periods_mass(periodic_run):
+    """The pulsating feed in physical time: the spun-up state continues directly into whole screw
+    periods (no settling under the mean feed), which repeat to fem.time.periodic_tolerance before
+    fem.time.max_transient_periods; every step's Newton converged, and the recorded period's mass in =
+    mass out within fem.time.record_mass_tolerance (the domain's mass is periodic)."""
+    cfg, s, out = periodic_run
+    tcfg = cfg["fem"]["time"]
+    assert s["spinup_converged"] and s["settle_steps"] == 0 and s["nonconverged_steps"] == 0
+    assert s["periodic_converged"] and 2 <= s["transient_periods"] < int(tcfg["max_transient_periods"])
+    assert s["transient_nonconverged_steps"] == 0
+    history = pd.read_csv(out / "solver_history.csv")
+    assert (history["phase"] == "transient").sum() == s["transient_periods"] * PULSE_STEPS
+    assert (history["phase"] == "record").sum() == PULSE_STEPS
+    assert len(s["period_mass_relative_difference"]) == 1
+    assert s["period_mass_relative_difference"][0] <= float(tcfg["record_mass_tolerance"])
+
+
+@needs_freefem
+def test_period_mean_ribbon_is_the_steady_ribbon(periodic_run, dpc_run):
+    """A +-10 % pulsation about the steady feed: the recorded period's mean gap density is the steady
+    state's (pseudo-time, the same mesh) within 1 %, the physical time step's own error bound at this
+    step (the steady feed's gap density moves 0.4 % from dt 0.025 s to the pseudo-time state,
+    docs/decisions.md)."""
+    _, s, _ = periodic_run
+    _, steady, _ = dpc_run
+    assert s["gap_density"] == pytest.approx(steady["gap_density"], rel=0.01)
+
+
+@needs_freefem
+def test_the_pulsation_reaches_the_gap(periodic_run):
+    """The powder stays in the nip for about a quarter of a screw period, so the gap density follows
+    the flow nearly quasi-statically (the a-priori balance: rho_gap proportional to the flow, a peak-
+    to-peak swing of 2 PULSE): at least half of that swing reaches the gap."""
+    _, _, out = periodic_run
+    steps = pd.read_csv(out / "solver_history.csv")
+    rho = steps.loc[steps["phase"] == "record", "gap_density"].to_numpy(float)
+    assert np.ptp(rho) / rho.mean() > 0.5 * 2 * PULSE

@@ -415,9 +415,17 @@ def check_fem_time(cfg: Mapping) -> list[ConfigProblem]:
     return []
 
 
+def dpc_gap_courant(cfg: Mapping) -> float:
+    """Roll surface speed x fem.time.step / the gap's cell size, gap / (fem.mesh.inlet_ny - 1): the
+    physical-time Courant number of the elastoplastic model's fastest, finest cells."""
+    rolls = cfg["geometry"]["rolls"]
+    speed = math.pi * float(cfg["operation"]["roll_rpm"]) / 30.0 * 0.5 * float(rolls["diameter"])
+    return speed * float(cfg["fem"]["time"]["step"]) * (int(cfg["fem"]["mesh"]["inlet_ny"]) - 1) / float(rolls["gap"])
+
+
 def check_fem_model(cfg: Mapping) -> list[ConfigProblem]:
-    """fem.model dpc (the elastoplastic model) runs in plane strain, to the steady state under the
-    period-mean feed, on an inlet face between the rolls."""
+    """fem.model dpc (the elastoplastic model) runs in plane strain (steady or periodic), on an inlet
+    face between the rolls."""
     fem = cfg["fem"]
     if cfg["compaction"]["model"] != "fem" or fem.get("model", "barotropic") != "dpc":
         return []
@@ -425,10 +433,16 @@ def check_fem_model(cfg: Mapping) -> list[ConfigProblem]:
     if int(fem["dimension"]) != 2:
         out.append(ConfigProblem("fem.dimension", fem["dimension"], "must be 2 with fem.model = dpc "
                                  "(the elastoplastic model is plane strain; 3-D runs fem.model barotropic)"))
-    if fem["time"].get("mode") != "steady":
-        out.append(ConfigProblem("fem.time.mode", fem["time"].get("mode"), "must be steady with fem.model = dpc "
-                                 "(the elastoplastic model has no physical-time run yet; fem.model barotropic has)"))
     rolls = cfg["geometry"]["rolls"]
+    if fem["time"].get("mode") == "periodic":
+        courant = dpc_gap_courant(cfg)
+        limit = float(fem["dpc"]["max_gap_courant"])
+        if not courant <= limit:
+            out.append(ConfigProblem("fem.time.step", fem["time"]["step"],
+                                     f"gives a gap Courant number {courant:.3g} (roll speed x step / (gap / "
+                                     f"(fem.mesh.inlet_ny - 1))) above fem.dpc.max_gap_courant = {limit:g} with "
+                                     f"fem.model = dpc in fem.time.mode periodic: shorten it to at most "
+                                     f"{fem['time']['step'] * limit / courant:.3g} s"))
     entry = roll_entry_angle_deg(0.5 * float(rolls["diameter"]), float(rolls["gap"]), float(rolls["center_z"]),
                                  0.5 * float(cfg["geometry"]["chamber"]["side"]))
     angle = float(fem["dpc"]["inlet_angle_deg"])

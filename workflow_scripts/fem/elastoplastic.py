@@ -80,9 +80,10 @@ def elastoplastic_parameters(cfg: Mapping) -> dict:
         "nSpinupMax": int(dpc["max_steps"]),
         "spinupTol": float(dpc["steady_tolerance"]),
         "nlMaxIter": int(dpc["max_newton_iterations"]),
-        "vtkEvery": int(cfg["fem"]["output"]["spinup_vtk_every"]),   # snapshots of the pseudo-time steps
+        "spinupVtkEvery": int(cfg["fem"]["output"]["spinup_vtk_every"]),   # snapshots of the pseudo-time steps
         "dpcRollCfl": float(dpc["cfl"]),
-        "dpcRollNewtonTol": float(dpc["newton_tolerance"]),
+        # Newton's relative update |du|/|u| (the shared time loops compare lastResidual with nlTol)
+        "nlTol": float(dpc["newton_tolerance"]),
         "dpcRollJacobianElastic": float(dpc["jacobian_elastic"]),
         "dpcRollInletMode": INLET_MODES.index(dpc["inlet"]),   # (fem.dpc.inlet: the schema's enum)
         "dpcRollInletPressure": float(dpc["inlet_pressure"]),

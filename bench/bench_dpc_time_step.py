@@ -1,0 +1,117 @@
+"""Run time against error of the elastoplastic plane-strain FEM's step (fem.model dpc): the steady
+uniform feed of the uniform-feed-dpc scene on one mesh, solved
+
+* in local pseudo-time (fem.time.mode steady) at a ladder of fem.dpc.cfl (cell transits per step), and
+* in physical time (fem.time.mode periodic: settling under the feed, then one recorded screw period)
+  at a ladder of fem.time.step,
+
+and, for the cost, the barotropic model on the same grid in physical time. For each run: the gap
+Courant number (roll speed x step / gap cell), the steps and seconds (per step, per screw period for
+physical time), and the steady gap density, gap pressure, peak pressure and roll force with their
+change from the finest rung of their ladder. One run each, in sequence (the ratios are of one
+machine's one run).
+
+    python bench/bench_dpc_time_step.py                      # ~6 min on 2 cores
+    python bench/bench_dpc_time_step.py --steps 0.0125 0.00625 --cfl 0.1 --out results/bench/dpc_time_step
+"""
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+from workflow_scripts.common.config import load_config  # noqa: E402
+from workflow_scripts.common.validation import dpc_gap_courant, validate_config  # noqa: E402
+from workflow_scripts.feed.inlet_field import make_feed, screw_period, write_inlet_velocity  # noqa: E402
+from workflow_scripts.fem.plane_strain import FemError, run_fem2d  # noqa: E402
+
+QUANTITIES = ("gap_density", "gap_pressure_Pa", "peak_pressure_Pa", "roll_force_per_width_N_per_m")
+
+
+def config(mesh: tuple[int, int], pattern: str, fem: dict) -> dict:
+    """The uniform-feed-dpc config on ``mesh`` (inlet_ny, n_axial) with ``fem`` overrides."""
+    return validate_config(load_config("uniform-feed-dpc", {"scene": "bench-dpc-time-step", "fem": {
+        **fem, "mesh": {"inlet_ny": mesh[0], "n_axial": mesh[1], "pattern": pattern}, "output": {"vtk_every": 0}}}))
+
+
+def run_case(out: Path, cfg: dict) -> dict:
+    out.mkdir(parents=True, exist_ok=True)
+    nodes, times, vz, period, meta = make_feed(cfg)
+    inlet = write_inlet_velocity(out / "inlet_velocity.txt", nodes, times, vz, period, meta)
+    try:
+        s = run_fem2d(cfg, inlet, out / "fem", log=out / "fem.log", require_steady=True)
+    except FemError as exc:   # reported as the rung's result, the ladder goes on
+        return {"stopped": str(exc).split(" (raw tables")[0]}
+    history = pd.read_csv(out / "fem" / "solver_history.csv")
+    return {**{q: s[q] for q in QUANTITIES}, "steps": len(history), "wall_seconds": s["wall_seconds"],
+            # mean over the steps that solved (the physical-time ones where there are any)
+            "seconds_per_step": float(history.loc[history["iterations"] > 0].groupby(
+                history["phase"] == "spinup")["seconds"].mean().iloc[0])}
+
+
+def ladder_table(rows: list[dict], key: str) -> pd.DataFrame:
+    """Rows of one ladder, finest last; each quantity's relative change from the finest rung."""
+    table = pd.DataFrame(rows).sort_values(key, ascending=False).reset_index(drop=True)
+    solved = table[QUANTITIES[0]].notna() if QUANTITIES[0] in table else table[key].isna()
+    for q in QUANTITIES:
+        if q in table and solved.any():
+            table[f"{q}_change"] = table[q] / table.loc[solved, q].iloc[-1] - 1.0
+    return table
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", type=Path, default=REPO / "results" / "bench" / "dpc_time_step")
+    ap.add_argument("--mesh", type=int, nargs=2, default=(11, 16), metavar=("INLET_NY", "N_AXIAL"))
+    ap.add_argument("--pattern", choices=("union_jack", "criss_cross"), default="union_jack")
+    ap.add_argument("--cfl", type=float, nargs="*", default=[0.1, 0.05, 0.025], help="pseudo-time ladder")
+    ap.add_argument("--steps", type=float, nargs="*", default=[0.025, 0.0125, 0.00625, 0.003125],
+                    help="physical-time ladder [s] (each must divide the screw period)")
+    ap.add_argument("--barotropic-steps", type=float, nargs="*", default=[0.05, 0.0125],
+                    help="the barotropic model's physical steps [s], for the cost")
+    a = ap.parse_args(argv)
+    mesh = tuple(a.mesh)
+    pseudo, physical, baro = [], [], []
+    for cfl in a.cfl:
+        cfg = config(mesh, a.pattern, {"dpc": {"cfl": cfl, "max_steps": 40000}})
+        pseudo.append({"cfl": cfl, **run_case(a.out / f"pseudo_cfl{cfl:g}", cfg)})
+        print("pseudo-time", json.dumps(pseudo[-1]), flush=True)
+    for step in a.steps:
+        cfg = config(mesh, a.pattern, {"time": {"mode": "periodic", "step": step, "screw_periods": 1}})
+        row = run_case(a.out / f"physical_dt{step:g}", cfg)
+        physical.append({"step_s": step, "gap_courant": dpc_gap_courant(cfg),
+                         "seconds_per_screw_period": row.get("seconds_per_step", float("nan")) * screw_period(cfg) / step,
+                         **row})
+        print("physical time", json.dumps(physical[-1]), flush=True)
+    for step in a.barotropic_steps:
+        cfg = config(mesh, a.pattern, {"model": "barotropic", "time": {"mode": "periodic", "step": step, "screw_periods": 1}})
+        out = a.out / f"barotropic_dt{step:g}"
+        out.mkdir(parents=True, exist_ok=True)
+        nodes, times, vz, period, meta = make_feed(cfg)
+        inlet = write_inlet_velocity(out / "inlet_velocity.txt", nodes, times, vz, period, meta)
+        s = run_fem2d(cfg, inlet, out / "fem", log=out / "fem.log", require_steady=True)
+        n_rec = int(round(screw_period(cfg) / step))
+        baro.append({"step_s": step, "gap_courant": dpc_gap_courant(cfg), "record_steps": n_rec,
+                     "settle_steps": s["settle_steps"], "wall_seconds": s["wall_seconds"],
+                     **{q: s[q] for q in QUANTITIES}})
+        print("barotropic", json.dumps(baro[-1]), flush=True)
+    a.out.mkdir(parents=True, exist_ok=True)
+    with open(a.out / "time_step.md", "w") as f:
+        for title, rows, key in (("dpc, local pseudo-time (fem.time.mode steady)", pseudo, "cfl"),
+                                 ("dpc, physical time (fem.time.mode periodic)", physical, "step_s")):
+            if rows:
+                f.write(f"## {title}, mesh {mesh[0]} x {mesh[1]} {a.pattern}\n\n"
+                        + ladder_table(rows, key).to_markdown(index=False, floatfmt=".4g") + "\n\n")
+        if baro:
+            f.write("## barotropic, physical time, same mesh\n\n"
+                    + pd.DataFrame(baro).to_markdown(index=False, floatfmt=".4g") + "\n")
+    print((a.out / "time_step.md").read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
