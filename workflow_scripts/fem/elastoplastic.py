@@ -2,7 +2,8 @@
 
 The density-dependent Drucker-Prager Cap of Mazor et al. (2018), Eqs. 1-5, with elasticity E(rho_p),
 nu(rho_p) and hardening by the plastic density only, solved Eulerian in local pseudo-time to the
-steady state under the period-mean feed (``freefem/fem/plane_strain/elastoplastic.edp``). The stage
+steady state under the period-mean feed and, in ``fem.time.mode: periodic``, on in physical time
+(``freefem/fem/plane_strain/elastoplastic.edp``). The stage
 contract is the barotropic model's (:mod:`workflow_scripts.fem.plane_strain` runs both); this module
 holds what differs: the FreeFEM parameters of ``fem.dpc`` and the inlet face.
 
