@@ -77,7 +77,7 @@ validate: scene-file venv
 # Run time against error (docs/knobs.md): each ladder is a sweep scene overlaid on its base scene,
 # <base>/<ladder>; its table, recommendation and Pareto plot are copied to docs/knobs/. Not part of
 # make test (the demo ladder runs seven DEMs); the suite runs the analytical ladder as its tiny form.
-LADDERS ?= analytical/knobs-analytical uniform-feed/knobs-uniform uniform-feed-3d/knobs-uniform-3d ci/knobs-ci demo/knobs-demo
+LADDERS ?= analytical/knobs-analytical uniform-feed/knobs-uniform uniform-feed-dpc/knobs-uniform-dpc uniform-feed-3d/knobs-uniform-3d ci/knobs-ci demo/knobs-demo
 bench: setup
 	@set -e; for pair in $(LADDERS); do base=$${pair%%/*}; ladder=$${pair##*/}; \
 	  echo "make bench: $$ladder (on $$base)"; \
