@@ -38,28 +38,39 @@ def config(mesh: tuple[int, int], pattern: str, fem: dict) -> dict:
         **fem, "mesh": {"inlet_ny": mesh[0], "n_axial": mesh[1], "pattern": pattern}, "output": {"vtk_every": 0}}}))
 
 
-def run_case(out: Path, cfg: dict) -> dict:
+def solve(out: Path, cfg: dict) -> tuple[dict, pd.DataFrame] | str:
+    """One run of the scene's feed: (summary, solver history), or FreeFEM's refusal as a string (the
+    rung's result; the ladder goes on)."""
     out.mkdir(parents=True, exist_ok=True)
     nodes, times, vz, period, meta = make_feed(cfg)
     inlet = write_inlet_velocity(out / "inlet_velocity.txt", nodes, times, vz, period, meta)
     try:
         s = run_fem2d(cfg, inlet, out / "fem", log=out / "fem.log", require_steady=True)
-    except FemError as exc:   # reported as the rung's result, the ladder goes on
-        return {"stopped": str(exc).split(" (raw tables")[0]}
-    history = pd.read_csv(out / "fem" / "solver_history.csv")
+    except FemError as exc:
+        return str(exc).split(" (raw tables")[0]
+    return s, pd.read_csv(out / "fem" / "solver_history.csv")
+
+
+def elastoplastic_row(out: Path, cfg: dict) -> dict:
+    """The quantities, the step count and the mean seconds per step of the steps that solved (the
+    physical-time ones where there are any; the elastoplastic steps.csv times each step)."""
+    result = solve(out, cfg)
+    if isinstance(result, str):
+        return {"stopped": result}
+    s, history = result
+    solved = history[history["iterations"] > 0]
+    physical = solved[solved["phase"] != "spinup"]
     return {**{q: s[q] for q in QUANTITIES}, "steps": len(history), "wall_seconds": s["wall_seconds"],
-            # mean over the steps that solved (the physical-time ones where there are any)
-            "seconds_per_step": float(history.loc[history["iterations"] > 0].groupby(
-                history["phase"] == "spinup")["seconds"].mean().iloc[0])}
+            "seconds_per_step": float((physical if len(physical) else solved)["seconds"].mean())}
 
 
 def ladder_table(rows: list[dict], key: str) -> pd.DataFrame:
-    """Rows of one ladder, finest last; each quantity's relative change from the finest rung."""
+    """Rows of one ladder, finest last; each quantity's relative change from the finest rung that solved."""
     table = pd.DataFrame(rows).sort_values(key, ascending=False).reset_index(drop=True)
-    solved = table[QUANTITIES[0]].notna() if QUANTITIES[0] in table else table[key].isna()
-    for q in QUANTITIES:
-        if q in table and solved.any():
-            table[f"{q}_change"] = table[q] / table.loc[solved, q].iloc[-1] - 1.0
+    if QUANTITIES[0] in table:
+        finest = table[table[QUANTITIES[0]].notna()].iloc[-1]
+        for q in QUANTITIES:
+            table[f"{q}_change"] = table[q] / finest[q] - 1.0
     return table
 
 
@@ -78,26 +89,25 @@ def main(argv=None) -> int:
     pseudo, physical, baro = [], [], []
     for cfl in a.cfl:
         cfg = config(mesh, a.pattern, {"dpc": {"cfl": cfl, "max_steps": 40000}})
-        pseudo.append({"cfl": cfl, **run_case(a.out / f"pseudo_cfl{cfl:g}", cfg)})
+        pseudo.append({"cfl": cfl, **elastoplastic_row(a.out / f"pseudo_cfl{cfl:g}", cfg)})
         print("pseudo-time", json.dumps(pseudo[-1]), flush=True)
     for step in a.steps:
         cfg = config(mesh, a.pattern, {"time": {"mode": "periodic", "step": step, "screw_periods": 1}})
-        row = run_case(a.out / f"physical_dt{step:g}", cfg)
+        row = elastoplastic_row(a.out / f"physical_dt{step:g}", cfg)
         physical.append({"step_s": step, "gap_courant": dpc_gap_courant(cfg),
                          "seconds_per_screw_period": row.get("seconds_per_step", float("nan")) * screw_period(cfg) / step,
                          **row})
         print("physical time", json.dumps(physical[-1]), flush=True)
     for step in a.barotropic_steps:
         cfg = config(mesh, a.pattern, {"model": "barotropic", "time": {"mode": "periodic", "step": step, "screw_periods": 1}})
-        out = a.out / f"barotropic_dt{step:g}"
-        out.mkdir(parents=True, exist_ok=True)
-        nodes, times, vz, period, meta = make_feed(cfg)
-        inlet = write_inlet_velocity(out / "inlet_velocity.txt", nodes, times, vz, period, meta)
-        s = run_fem2d(cfg, inlet, out / "fem", log=out / "fem.log", require_steady=True)
-        n_rec = int(round(screw_period(cfg) / step))
-        baro.append({"step_s": step, "gap_courant": dpc_gap_courant(cfg), "record_steps": n_rec,
-                     "settle_steps": s["settle_steps"], "wall_seconds": s["wall_seconds"],
-                     **{q: s[q] for q in QUANTITIES}})
+        result = solve(a.out / f"barotropic_dt{step:g}", cfg)
+        if isinstance(result, str):
+            baro.append({"step_s": step, "stopped": result})
+        else:
+            s = result[0]
+            baro.append({"step_s": step, "gap_courant": dpc_gap_courant(cfg),
+                         "record_steps": int(round(screw_period(cfg) / step)), "settle_steps": s["settle_steps"],
+                         "wall_seconds": s["wall_seconds"], **{q: s[q] for q in QUANTITIES}})
         print("barotropic", json.dumps(baro[-1]), flush=True)
     a.out.mkdir(parents=True, exist_ok=True)
     with open(a.out / "time_step.md", "w") as f:

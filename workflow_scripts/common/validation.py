@@ -22,6 +22,7 @@ import yaml
 
 from workflow_scripts.common.config import REPO_ROOT, SCHEMA, load_config, resolve_repo_path  # noqa: F401
 from workflow_scripts.dem.contact import rayleigh_timestep
+from workflow_scripts.fem.balance import roll_surface_speed
 
 
 @dataclass(frozen=True)
@@ -419,7 +420,7 @@ def dpc_gap_courant(cfg: Mapping) -> float:
     """Roll surface speed x fem.time.step / the gap's cell size, gap / (fem.mesh.inlet_ny - 1): the
     physical-time Courant number of the elastoplastic model's fastest, finest cells."""
     rolls = cfg["geometry"]["rolls"]
-    speed = math.pi * float(cfg["operation"]["roll_rpm"]) / 30.0 * 0.5 * float(rolls["diameter"])
+    speed = roll_surface_speed(float(cfg["operation"]["roll_rpm"]), float(rolls["diameter"]))
     return speed * float(cfg["fem"]["time"]["step"]) * (int(cfg["fem"]["mesh"]["inlet_ny"]) - 1) / float(rolls["gap"])
 
 
