@@ -79,6 +79,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=REPO / "results" / "bench" / "dpc_time_step")
     ap.add_argument("--mesh", type=int, nargs=2, default=(11, 16), metavar=("INLET_NY", "N_AXIAL"))
     ap.add_argument("--pattern", choices=("union_jack", "criss_cross"), default="union_jack")
+    ap.add_argument("--contact", choices=("penalty", "multiplier"), default=None,
+                    help="fem.dpc.contact (default: the config's)")
     ap.add_argument("--cfl", type=float, nargs="*", default=[0.1, 0.05, 0.025], help="pseudo-time ladder")
     ap.add_argument("--steps", type=float, nargs="*", default=[0.025, 0.0125, 0.00625, 0.003125],
                     help="physical-time ladder [s] (each must divide the screw period)")
@@ -86,13 +88,14 @@ def main(argv=None) -> int:
                     help="the barotropic model's physical steps [s], for the cost")
     a = ap.parse_args(argv)
     mesh = tuple(a.mesh)
+    contact = {"contact": a.contact} if a.contact else {}
     pseudo, physical, baro = [], [], []
     for cfl in a.cfl:
-        cfg = config(mesh, a.pattern, {"dpc": {"cfl": cfl, "max_steps": 40000}})
+        cfg = config(mesh, a.pattern, {"dpc": {"cfl": cfl, "max_steps": 40000, **contact}})
         pseudo.append({"cfl": cfl, **elastoplastic_row(a.out / f"pseudo_cfl{cfl:g}", cfg)})
         print("pseudo-time", json.dumps(pseudo[-1]), flush=True)
     for step in a.steps:
-        cfg = config(mesh, a.pattern, {"time": {"mode": "periodic", "step": step, "screw_periods": 1}})
+        cfg = config(mesh, a.pattern, {"dpc": contact, "time": {"mode": "periodic", "step": step, "screw_periods": 1}})
         row = elastoplastic_row(a.out / f"physical_dt{step:g}", cfg)
         physical.append({"step_s": step, "gap_courant": dpc_gap_courant(cfg),
                          "seconds_per_screw_period": row.get("seconds_per_step", float("nan")) * screw_period(cfg) / step,

@@ -254,6 +254,7 @@ fem:
     # with 1 the roll force fell 2-3 % per refinement (107.8 / 104.7 / 102.4 kN/m on 9x12 / 13x18 /
     # 19x27), with 2 it is flat to 0.5 % (97.6 / 98.0 / 97.6), at 15-20 % more time per step
     carry_order: 2
+    contact: multiplier       # penalty | multiplier: the rolls' no-penetration condition
     # fem.time.mode periodic: the largest roll speed x fem.time.step / gap cell (gap / (inlet_ny - 1)).
     # DECISION 4: Newton converged on every step at 3.9 (11 x 16, dt 0.025 s) and on none at 7.9
     # (dt 0.05 s: 40 iterations, the gap pressure fell to a fifth). Accuracy asks less: the roll force

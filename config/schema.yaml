@@ -272,6 +272,7 @@ properties:
           newton_tolerance: {type: number, exclusiveMinimum: 0, maximum: 1, description: "-, relative velocity update |du| / |u| that ends a step's Newton iteration"}
           max_newton_iterations: {type: integer, minimum: 1, maximum: 1000}
           jacobian_elastic: {$ref: "#/$defs/nonnegative", maximum: 1, description: "-, fraction of the elastic stiffness added to the Jacobian (not the residual)"}
+          contact: {enum: [penalty, multiplier], description: "roll no-penetration: a penalty on u.n (fem.solver.contact_penalty) or a multiplier per roll vertex solved with the velocity (u.n = 0 exactly, the multiplier the contact pressure)"}
           carry_order: {enum: [1, 2], description: "upwind order of carrying the stress and plastic density with the powder: 1 (cell values) or 2 (linear reconstruction, deferred correction)"}
           max_gap_courant: {$ref: "#/$defs/positive", maximum: 100, description: "-, largest physical-time Courant number at the gap, roll speed x fem.time.step / (gap / (inlet_ny - 1)), fem.time.mode periodic"}
       mesh:

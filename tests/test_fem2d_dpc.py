@@ -173,17 +173,34 @@ def test_ribbon_springs_back_when_it_leaves_the_rolls(dpc_run):
     assert section["length"].sum() == pytest.approx(float(cfg["geometry"]["rolls"]["gap"]), rel=1e-9)
 
 
+@pytest.fixture(scope="module")
+def dpc_half_step_run(tmp_path_factory):
+    """The fixture's case at half its pseudo-time step (fem.dpc.cfl 0.05 against 0.1)."""
+    tmp = tmp_path_factory.mktemp("dpc_half_step")
+    cfg = dpc_config(mesh={"pattern": "union_jack"}, dpc={"cfl": 0.05}, output={"vtk_every": 0})
+    nodes, times, vz, period, meta = make_feed(cfg)
+    inlet = write_inlet_velocity(tmp / "inlet_velocity.txt", nodes, times, vz, period, meta)
+    return cfg, run_fem(cfg, inlet, tmp / "fem"), tmp / "fem"
+
+
 @needs_freefem
-def test_relaxed_ribbon_density_is_the_plastic_density(dpc_run):
+def test_relaxed_ribbon_density_approaches_the_plastic_density(dpc_run, dpc_half_step_run):
     """The model's kinematics, rho = rho_p exp(-tr eps_e): unloaded to zero stress, the ribbon's
-    density is its plastic density. The stage computes the two from different fields (rho from the
-    conservative density transport and the elastic strain of the stress, rho_p from the carried
-    plastic density), so their agreement checks the transports against each other. Bound 0.5 %:
-    the first-order density transport's own mesh error on this mesh (the gap density moves 0.1 %
-    per refinement and ~0.3 % to its limit, docs/verification.md); with the first-order carry of rho_p
-    the two were 1.1 % apart."""
-    _, summary, _ = dpc_run
-    assert summary["ribbon_relaxed_density"] == pytest.approx(summary["gap_section_plastic_density"], rel=5e-3)
+    density is its plastic density. The stage computes the two from different fields: rho from the
+    conservative density transport (no step error at a steady state) and the elastic strain of the
+    stress, rho_p from the carried plastic density, which carries the return map's first-order error
+    in the strain increment (the step) besides the transports' mesh error. So the two agree only in
+    the limit of step and mesh: halving the pseudo-time step must bring them closer. (On this mesh
+    they are 0.85 % apart at the fixture's step, 0.63 % at half of it; on the 9 x 12 / 13 x 18 /
+    19 x 27 criss-cross meshes 0.69 / 0.62 / 0.51 %: docs/decisions.md.) Each is a density of the
+    unloaded ribbon: above the feed's and below the compressed in-gap density."""
+    gaps = []
+    for cfg, summary, _ in (dpc_run, dpc_half_step_run):
+        rho_in = float(cfg["fem"]["inlet_relative_density"])
+        for key in ("ribbon_relaxed_density", "gap_section_plastic_density"):
+            assert rho_in < summary[key] < summary["gap_density"]
+        gaps.append(summary["ribbon_relaxed_density"] / summary["gap_section_plastic_density"] - 1.0)
+    assert abs(gaps[1]) < abs(gaps[0])
 
 
 @needs_freefem
@@ -192,10 +209,14 @@ def test_newton_jacobian_is_the_derivative_of_the_residual(tmp_path):
     iterate, nip prefilled, no elastic share in the Jacobian) approach J d linearly in the step
     (first-order differences of a smooth residual), to 1e-3 of |J d| at eps = 1e-3. This holds only
     if the stress update is one smooth function of the velocity (no substep change between
-    evaluations) and the Jacobian is its derivative; with substep changes the error grew as 1/eps."""
+    evaluations) and the Jacobian is its derivative; with substep changes the error grew as 1/eps.
+    With the penalty contact: with the multiplier contact (linear in the velocity) the residual along
+    this iterate's direction was linear to round-off (3e-11 at every eps), which checks nothing of
+    the material tangent; the tangent is the same code either way."""
     from bench_dpc_roll2d import bench_config, run
 
-    cfg = bench_config(0.002, (11, 16), {"max_steps": 1, "cfl": 0.1, "newton_tolerance": 1e-6, "jacobian_elastic": 0.0},
+    cfg = bench_config(0.002, (11, 16), {"max_steps": 1, "cfl": 0.1, "newton_tolerance": 1e-6, "jacobian_elastic": 0.0,
+                                         "contact": "penalty"},
                        {"output": {"spinup_vtk_every": 0}})
     summary = run(tmp_path, cfg, prefill=0.573, jacobian_check_step=1)
     check = dict(summary["jacobian_check"])

@@ -26,6 +26,7 @@ from workflow_scripts.feed.inlet_field import write_inlet_velocity
 
 SCRIPT_NAME = "elastoplastic.edp"
 INLET_MODES = ("velocity", "flux")
+CONTACT_MODES = ("penalty", "multiplier")
 
 
 def inlet_face(cfg: Mapping, angle_deg: float) -> dict:
@@ -92,6 +93,7 @@ def elastoplastic_parameters(cfg: Mapping) -> dict:
         "dpcDensityFloor": rho_in if floor < 0 else floor,
         "dpcFloorFade": float(dpc["floor_fade"]),
         "dpcRollCarryOrder": int(dpc["carry_order"]),
+        "dpcRollContact": CONTACT_MODES.index(dpc["contact"]),   # (fem.dpc.contact: the schema's enum)
         # development options (bench/bench_dpc_roll2d.py sets them)
         "dpcRollJacobianCheckStep": 0,
         "dpcRollHardenAbove": 0,
