@@ -1,0 +1,143 @@
+"""Development bench of the 3-D elastoplastic FEM (freefem/fem/three_d/elastoplastic3d.edp): the
+uniform-feed-dpc scene's nip, the region between the rolls from the 12.5-degree face, across the
+roll width between the two cheek plates, steady in local pseudo-time.
+
+It runs the 3-D case with the plane-strain model's parameters (the same config, mesh across the gap
+and along the arc, carry order 1) plus the width: ``--nx`` vertices across it, the cheek friction
+``--mu-cheek``. With frictionless cheeks every section across the width is a plane-strain section,
+so the 3-D gap state must be the plane-strain one (``--compare-2d`` runs that too). It writes
+summary.json (gap density and pressure, roll force per width, the gap density across the width at
+the centre and 5 mm from each cheek plate), gap_face.csv, contact_vertices.csv, steps.csv and the
+last state as VTK under --out.
+
+    python bench/bench_dpc3d.py --mesh 9 12 --nx 5 --mu-cheek 0 --compare-2d   # plane-strain check
+    python bench/bench_dpc3d.py --mesh 9 12 --nx 7 --mu-cheek 0.4              # cheek friction
+"""
+import argparse
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+from workflow_scripts.common.config import load_config  # noqa: E402
+from workflow_scripts.common.freefem import FREEFEM_DIR, run_freefem, write_params_idp  # noqa: E402
+from workflow_scripts.common.validation import validate_config  # noqa: E402
+from workflow_scripts.feed.inlet_field import make_feed, read_inlet_velocity, write_inlet_velocity  # noqa: E402
+from workflow_scripts.fem import elastoplastic  # noqa: E402
+from workflow_scripts.fem.plane_strain import (  # noqa: E402
+    fem_material,
+    fem_parameters,
+    material_freefem_params,
+    run_fem2d,
+    transient_parameters,
+)
+
+SCRIPT = FREEFEM_DIR / "fem" / "three_d" / "elastoplastic3d.edp"
+EDGE_OFFSET = 0.005   # m, the edge series' distance from each cheek plate (Mazor Fig. 18)
+
+
+def bench_config(mesh: tuple[int, int], fem: dict | None = None, feed_velocity: float | None = None) -> dict:
+    """The uniform-feed-dpc config on ``mesh`` (inlet_ny, n_axial), union jack, first-order carry;
+    ``feed_velocity`` [m/s] replaces the scene's uniform feed (2 mm/s: the a-priori balance's gap
+    density 0.573)."""
+    feed = {"feed": {"uniform_velocity": feed_velocity}} if feed_velocity else {}
+    return validate_config(load_config("uniform-feed-dpc", {"scene": "bench-dpc3d", **feed, "fem": {
+        "mesh": {"inlet_ny": mesh[0], "n_axial": mesh[1], "pattern": "union_jack"},
+        "dpc": {"carry_order": 1}, "output": {"vtk_every": 0}, **(fem or {})}}))
+
+
+def feed_flux_3d(cfg: dict) -> float:
+    """The uniform feed's volume flux over the roll width [m^3/s]: the plane-strain flux per width
+    (feed speed x chamber side, conserved onto the inlet face) times the roll width."""
+    return (float(cfg["feed"]["uniform_velocity"]) * float(cfg["geometry"]["chamber"]["side"])
+            * float(cfg["geometry"]["rolls"]["width"]))
+
+
+def width_profile(gap: pd.DataFrame) -> pd.DataFrame:
+    """Area-weighted mean density and -sigma_yy of the gap faces per x position [m] across the width."""
+    gap = gap.assign(xr=gap["x"].round(9), w_rho=gap["rho"] * gap["area"], w_p=-gap["sigma_yy"] * gap["area"])
+    g = gap.groupby("xr")[["area", "w_rho", "w_p"]].sum()
+    return pd.DataFrame({"x": g.index.to_numpy(), "density": (g["w_rho"] / g["area"]).to_numpy(),
+                         "pressure": (g["w_p"] / g["area"]).to_numpy()})
+
+
+def run3d(out: Path, cfg: dict, nx: int, mu_cheek: float) -> dict:
+    """One 3-D run; its summary (the FreeFEM summary lines, the width profile's centre and edges)."""
+    run_dir = out / "run"
+    if run_dir.exists():
+        shutil.rmtree(run_dir)
+    run_dir.mkdir(parents=True)
+    nodes, times, vz, period, meta = make_feed(cfg)
+    inlet = write_inlet_velocity(out / "inlet_velocity.txt", nodes, times, vz, period, meta)
+    nodes, times, vz, period = read_inlet_velocity(inlet)
+    params = fem_parameters(cfg, inlet)
+    params.update(transient_parameters(cfg, vz, period))
+    params.update(material_freefem_params(fem_material(cfg)))
+    params.update(elastoplastic.elastoplastic_parameters(cfg))
+    params["inletFile"] = str(elastoplastic.write_face_inlet(cfg, nodes, times, vz, period, run_dir / "inlet_face.txt"))
+    half = 0.5 * float(cfg["geometry"]["rolls"]["width"])
+    params.update({"cheekHalf": half, "inletNx": int(nx), "muCheek": float(mu_cheek), "feedFlux3d": feed_flux_3d(cfg)})
+    write_params_idp(run_dir / "params.idp", params, header="rollsim 3-D elastoplastic development case")
+    t0 = time.perf_counter()
+    run_freefem(SCRIPT, run_dir, log=out / "fem3d.log", cfg=cfg)
+    wall = time.perf_counter() - t0
+    info = {}
+    for line in (run_dir / "summary.txt").read_text().split("\n"):
+        if line.strip():
+            k, v = line.split()
+            info[k] = float(v)
+    gap = pd.read_csv(run_dir / "gap_face.csv")
+    prof = width_profile(gap)
+    prof.to_csv(out / "gap_width_profile.csv", index=False)
+    x = prof["x"].to_numpy()
+    centre = float(np.interp(0.0, x, prof["density"]))
+    edges = [float(np.interp(s * (half - EDGE_OFFSET), x, prof["density"])) for s in (-1, 1)]
+    steps = pd.read_csv(run_dir / "steps.csv")
+    return {**info, "wall_seconds": wall, "seconds_per_step": float(steps["seconds"].mean()),
+            "median_newton_iterations": float(steps["iterations"].median()),
+            "gap_density_centre": centre, "gap_density_edge_left": edges[0], "gap_density_edge_right": edges[1],
+            "gap_density_range_across_width": float(prof["density"].max() - prof["density"].min()),
+            "nx": nx, "mu_cheek": mu_cheek}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", type=Path, default=REPO / "results" / "bench" / "dpc3d")
+    ap.add_argument("--mesh", type=int, nargs=2, default=(9, 12), metavar=("INLET_NY", "N_AXIAL"))
+    ap.add_argument("--nx", type=int, default=5, help="vertices across the roll width")
+    ap.add_argument("--mu-cheek", type=float, default=0.0, help="cheek-plate Coulomb friction")
+    ap.add_argument("--max-steps", type=int, default=3000)
+    ap.add_argument("--feed-velocity", type=float, default=None, help="uniform feed [m/s] (default: the scene's)")
+    ap.add_argument("--compare-2d", action="store_true", help="also run the plane-strain model on the same section")
+    a = ap.parse_args(argv)
+    cfg = bench_config(tuple(a.mesh), {"dpc": {"carry_order": 1, "max_steps": a.max_steps}}, a.feed_velocity)
+    s3 = run3d(a.out / "3d", cfg, a.nx, a.mu_cheek)
+    result = {"3d": s3}
+    if a.compare_2d:
+        s2 = run_fem2d(cfg, make_inlet(a.out / "2d", cfg), a.out / "2d" / "fem")
+        result["2d"] = {k: s2[k] for k in ("gap_density", "gap_pressure_Pa", "roll_force_per_width_N_per_m",
+                                           "spinup_steps", "wall_seconds", "feed_pressure_Pa")}
+        result["3d_over_2d"] = {"gap_density": s3["gap_density"] / s2["gap_density"] - 1.0,
+                                "gap_pressure": s3["gap_pressure"] / s2["gap_pressure_Pa"] - 1.0,
+                                "roll_force": s3["roll_force_per_width"] / s2["roll_force_per_width_N_per_m"] - 1.0}
+    a.out.mkdir(parents=True, exist_ok=True)
+    (a.out / "summary.json").write_text(json.dumps(result, indent=2))
+    print(json.dumps(result, indent=2))
+    return 0
+
+
+def make_inlet(out: Path, cfg: dict) -> Path:
+    out.mkdir(parents=True, exist_ok=True)
+    nodes, times, vz, period, meta = make_feed(cfg)
+    return write_inlet_velocity(out / "inlet_velocity.txt", nodes, times, vz, period, meta)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
