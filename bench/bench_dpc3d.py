@@ -12,6 +12,15 @@ last state as VTK under --out.
 
     python bench/bench_dpc3d.py --mesh 9 12 --nx 5 --mu-cheek 0 --compare-2d   # plane-strain check
     python bench/bench_dpc3d.py --mesh 9 12 --nx 7 --mu-cheek 0.4              # cheek friction
+    python bench/bench_dpc3d.py --mesh 9 12 --nx 5 --mu-cheek 0.4 --lobe 0.3 --periods 4   # the snake
+
+With ``--lobe A`` the inlet's axial velocity is prescribed (not the flux): the mean feed speed times
+a rotating lobe of constant total flow, 1 + A [(x / b) cos(2 pi t / T_S) + (y / h) sin(2 pi t / T_S)]
+(b, h the face's half width and half height, T_S the screw period); after the steady state at the
+mean feed the case runs ``--periods`` screw periods in physical time (step ``--dt``) and the last
+``--record`` of them give the two edge series (the gap faces within one cell of each cheek plate):
+their correlation, dominant period and the antisymmetric gain, the amplitude of (rho_right -
+rho_left) / mean rho over the inlet's left-right flux-difference amplitude A (of the two halves).
 """
 import argparse
 import json
@@ -29,7 +38,7 @@ sys.path.insert(0, str(REPO))
 from workflow_scripts.common.config import load_config  # noqa: E402
 from workflow_scripts.common.freefem import FREEFEM_DIR, run_freefem, write_params_idp  # noqa: E402
 from workflow_scripts.common.validation import validate_config  # noqa: E402
-from workflow_scripts.feed.inlet_field import make_feed, read_inlet_velocity, write_inlet_velocity  # noqa: E402
+from workflow_scripts.feed.inlet_field import make_feed, read_inlet_velocity, screw_period, write_inlet_velocity  # noqa: E402
 from workflow_scripts.fem import elastoplastic  # noqa: E402
 from workflow_scripts.fem.plane_strain import (  # noqa: E402
     fem_material,
@@ -68,8 +77,38 @@ def width_profile(gap: pd.DataFrame) -> pd.DataFrame:
                          "pressure": (g["w_p"] / g["area"]).to_numpy()})
 
 
-def run3d(out: Path, cfg: dict, nx: int, mu_cheek: float) -> dict:
-    """One 3-D run; its summary (the FreeFEM summary lines, the width profile's centre and edges)."""
+def edge_series(series: pd.DataFrame, half: float, band: float) -> pd.DataFrame:
+    """Per recorded step: the area-weighted gap density of the faces within ``band`` [m] of each
+    cheek plate (left x < 0, right x > 0) and of the whole gap."""
+    def mean(g):
+        return float((g["rho"] * g["area"]).sum() / g["area"].sum())
+    rows = []
+    for (step, t), g in series.groupby(["step", "time"]):
+        rows.append({"step": step, "time": t, "left": mean(g[g["x"] < -(half - band)]),
+                     "right": mean(g[g["x"] > half - band]), "mean": mean(g)})
+    return pd.DataFrame(rows)
+
+
+def snake_measures(edges: pd.DataFrame, amplitude: float) -> dict:
+    """Edge correlation, the dominant period of the edge difference (the FFT peak) and the
+    antisymmetric gain of the recorded steps (see the module doc)."""
+    left, right, mean = (edges[c].to_numpy() for c in ("left", "right", "mean"))
+    diff = (right - left) / mean.mean()
+    dt = float(np.diff(edges["time"]).mean())
+    spectrum = np.abs(np.fft.rfft(diff - diff.mean()))
+    freq = np.fft.rfftfreq(len(diff), dt)
+    k = int(np.argmax(spectrum[1:]) + 1)
+    return {"edge_correlation": float(np.corrcoef(left, right)[0, 1]),
+            "edge_difference_period": float(1.0 / freq[k]),
+            "edge_difference_amplitude": float(0.5 * (diff.max() - diff.min())),
+            "antisymmetric_gain": float(0.5 * (diff.max() - diff.min()) / amplitude) if amplitude > 0 else float("nan"),
+            "mean_density_amplitude": float(0.5 * (mean.max() - mean.min()) / mean.mean())}
+
+
+def run3d(out: Path, cfg: dict, nx: int, mu_cheek: float, lobe: float = 0.0, periods: float = 0.0,
+          dt: float = 0.025, record: float = 2.0) -> dict:
+    """One 3-D run; its summary (the FreeFEM summary lines, the width profile's centre and edges,
+    with a lobe the snake measures of the last ``record`` periods)."""
     run_dir = out / "run"
     if run_dir.exists():
         shutil.rmtree(run_dir)
@@ -83,7 +122,10 @@ def run3d(out: Path, cfg: dict, nx: int, mu_cheek: float) -> dict:
     params.update(elastoplastic.elastoplastic_parameters(cfg))
     params["inletFile"] = str(elastoplastic.write_face_inlet(cfg, nodes, times, vz, period, run_dir / "inlet_face.txt"))
     half = 0.5 * float(cfg["geometry"]["rolls"]["width"])
-    params.update({"cheekHalf": half, "inletNx": int(nx), "muCheek": float(mu_cheek), "feedFlux3d": feed_flux_3d(cfg)})
+    period = float(screw_period(cfg))
+    params.update({"cheekHalf": half, "inletNx": int(nx), "muCheek": float(mu_cheek), "feedFlux3d": feed_flux_3d(cfg),
+                   "inletMode3d": 0 if lobe > 0 else 1, "lobeAmplitude": float(lobe), "lobePeriod": period,
+                   "nLobePeriods": float(periods), "dtRecord": float(dt)})
     write_params_idp(run_dir / "params.idp", params, header="rollsim 3-D elastoplastic development case")
     t0 = time.perf_counter()
     run_freefem(SCRIPT, run_dir, log=out / "fem3d.log", cfg=cfg)
@@ -100,7 +142,13 @@ def run3d(out: Path, cfg: dict, nx: int, mu_cheek: float) -> dict:
     centre = float(np.interp(0.0, x, prof["density"]))
     edges = [float(np.interp(s * (half - EDGE_OFFSET), x, prof["density"])) for s in (-1, 1)]
     steps = pd.read_csv(run_dir / "steps.csv")
-    return {**info, "wall_seconds": wall, "seconds_per_step": float(steps["seconds"].mean()),
+    snake = {}
+    if periods > 0:
+        series = edge_series(pd.read_csv(run_dir / "gap_series.csv"), half, 2.0 * half / (nx - 1))
+        series.to_csv(out / "edge_series.csv", index=False)
+        recorded = series[series["time"] > (periods - record) * period + 1e-9]
+        snake = {**snake_measures(recorded, lobe), "screw_period": period}
+    return {**info, **snake, "wall_seconds": wall, "seconds_per_step": float(steps["seconds"].mean()),
             "median_newton_iterations": float(steps["iterations"].median()),
             "gap_density_centre": centre, "gap_density_edge_left": edges[0], "gap_density_edge_right": edges[1],
             "gap_density_range_across_width": float(prof["density"].max() - prof["density"].min()),
@@ -115,10 +163,14 @@ def main(argv=None) -> int:
     ap.add_argument("--mu-cheek", type=float, default=0.0, help="cheek-plate Coulomb friction")
     ap.add_argument("--max-steps", type=int, default=3000)
     ap.add_argument("--feed-velocity", type=float, default=None, help="uniform feed [m/s] (default: the scene's)")
+    ap.add_argument("--lobe", type=float, default=0.0, help="rotating-lobe amplitude of the prescribed inlet (0: flux inlet)")
+    ap.add_argument("--periods", type=float, default=4.0, help="screw periods in physical time (with --lobe)")
+    ap.add_argument("--record", type=float, default=2.0, help="the last periods analysed (with --lobe)")
+    ap.add_argument("--dt", type=float, default=0.025, help="physical time step [s]")
     ap.add_argument("--compare-2d", action="store_true", help="also run the plane-strain model on the same section")
     a = ap.parse_args(argv)
     cfg = bench_config(tuple(a.mesh), {"dpc": {"carry_order": 1, "max_steps": a.max_steps}}, a.feed_velocity)
-    s3 = run3d(a.out / "3d", cfg, a.nx, a.mu_cheek)
+    s3 = run3d(a.out / "3d", cfg, a.nx, a.mu_cheek, a.lobe, a.periods if a.lobe > 0 else 0.0, a.dt, a.record)
     result = {"3d": s3}
     if a.compare_2d:
         s2 = run_fem2d(cfg, make_inlet(a.out / "2d", cfg), a.out / "2d" / "fem")

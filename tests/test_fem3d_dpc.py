@@ -1,13 +1,21 @@
 """The 3-D elastoplastic FEM's development case (freefem/fem/three_d/elastoplastic3d.edp, run by
 bench/bench_dpc3d.py): the uniform-feed-dpc nip across the roll width between the cheek plates.
 
-With frictionless cheek plates (the multiplier holds only u_x = 0 there) every section across the
-width deforms in plane strain, so the 3-D steady state must be the plane-strain model's on the same
-section mesh: the same gap density (the two differ only by the tetrahedral against the triangular
-discretisation of the section), the same across the whole width, and mass out = mass in.
+One run on a small section (7 x 10, two cells across the width), frictionless cheek plates, the
+inlet velocity prescribed: the steady state at the mean feed, then three screw periods in physical
+time under a rotating lobe of constant total flow (+-30 % across the width and the height).
+
+* Steady state: with frictionless cheeks (the multiplier holds only u_x = 0 there) every section
+  deforms in plane strain, so it must be the plane-strain model's on the same section mesh (velocity
+  inlet too): the same gap density, the same across the whole width, mass out = mass in.
+* The lobe: the antisymmetric part of the feed reaches the gap as density, so the two edges of the
+  ribbon alternate (the paper's "snake", Mazor Figs. 18-19): in antiphase, at the screw period,
+  while the total flow (and so the mean gap density) stays nearly constant.
 """
 import shutil
 
+import numpy as np
+import pandas as pd
 import pytest
 
 from workflow_scripts.fem.plane_strain import run_fem2d
@@ -18,38 +26,60 @@ def needs_freefem(test):
     return pytest.mark.tool(test)
 
 
-MESH = (7, 10)   # the section: inlet_ny x roll-arc segments (union jack in plane strain); ~50 s
+MESH = (7, 10)   # the section: inlet_ny x roll-arc segments (union jack in plane strain)
 NX = 3           # vertices across the roll width: two cells
+LOBE = 0.3       # -, the lobe's amplitude
+PERIODS = 3      # screw periods in physical time: one transient (the lobe reaches the gap), two compared
 
 
 @pytest.fixture(scope="module")
-def frictionless_cheeks(tmp_path_factory):
+def lobe_run(tmp_path_factory):
     from bench_dpc3d import bench_config, make_inlet, run3d
 
     tmp = tmp_path_factory.mktemp("dpc3d")
-    cfg = bench_config(MESH)
-    s3 = run3d(tmp / "3d", cfg, NX, mu_cheek=0.0)
+    cfg = bench_config(MESH, {"dpc": {"carry_order": 1, "inlet": "velocity"}})
+    s3 = run3d(tmp / "3d", cfg, NX, mu_cheek=0.0, lobe=LOBE, periods=PERIODS, record=1.0)
     s2 = run_fem2d(cfg, make_inlet(tmp / "2d", cfg), tmp / "2d" / "fem")
-    return cfg, s3, s2
+    return cfg, s3, s2, pd.read_csv(tmp / "3d" / "edge_series.csv")
 
 
 @needs_freefem
-def test_3d_run_is_steady_and_conserves_mass(frictionless_cheeks):
-    """Steady by the plane-strain model's criteria: mass out = mass in within fem.dpc.steady_tolerance."""
-    cfg, s3, _ = frictionless_cheeks
+def test_3d_run_is_steady_and_conserves_mass(lobe_run):
+    """Steady by the plane-strain model's criteria (mass out = mass in within
+    fem.dpc.steady_tolerance), and every physical-time step's Newton iteration converged."""
+    cfg, s3, _, _ = lobe_run
     assert s3["steady"] == 1
     assert s3["mass_imbalance"] < float(cfg["fem"]["dpc"]["steady_tolerance"])
+    assert s3["physical_steps"] == PERIODS * 50 and s3["physical_nonconverged"] == 0
 
 
 @needs_freefem
-def test_frictionless_cheeks_give_the_plane_strain_ribbon(frictionless_cheeks):
-    """The gap density equals the plane-strain model's and is uniform across the width, both to
-    0.2 %: below the plane-strain gap density's own mesh error on this section (0.17 % already on the
-    finer 9 x 12: 0.5593 against a Richardson limit of 0.5584, docs/decisions.md), which bounds what
-    the tetrahedral and the triangular discretisations of the section may differ by. The gap
+def test_frictionless_cheeks_give_the_plane_strain_ribbon(lobe_run):
+    """The steady gap density equals the plane-strain model's and is uniform across the width, both
+    to 0.2 %: below the plane-strain gap density's own mesh error on this section (0.17 % already on
+    the finer 9 x 12: 0.5593 against a Richardson limit of 0.5584, docs/decisions.md), which bounds
+    what the tetrahedral and the triangular discretisations of the section may differ by. The gap
     pressure, whose plane-strain mesh error is about 6 % on 9 x 12 (15.6 MPa against a limit of
     14.7 MPa) and larger on this section, agrees within 6 %."""
-    _, s3, s2 = frictionless_cheeks
+    _, s3, s2, _ = lobe_run
     assert s3["gap_density"] == pytest.approx(s2["gap_density"], rel=2e-3)
     assert s3["gap_density_range_across_width"] < 2e-3 * s3["gap_density"]
     assert s3["gap_pressure"] == pytest.approx(s2["gap_pressure_Pa"], rel=0.06)
+
+
+@needs_freefem
+def test_rotating_lobe_makes_the_ribbon_edges_alternate(lobe_run):
+    """The issue's criteria for the snake on a controlled feed: edge correlation < -0.5 and the
+    dominant period of the edge difference the screw period (the recorded period's spectrum: its
+    first harmonic, not a higher one). The state is periodic: the last period repeats the one before
+    to 1 % of the edges' swing. The total flow is constant, so the mean gap density moves far less
+    than the edges (under a tenth of the edge difference's amplitude)."""
+    cfg, s3, _, edges = lobe_run
+    period = s3["screw_period"]
+    assert s3["edge_correlation"] < -0.5
+    assert s3["edge_difference_period"] == pytest.approx(period, rel=0.02)
+    last = edges[edges["time"] > (PERIODS - 1) * period + 1e-9]
+    before = edges[(edges["time"] > (PERIODS - 2) * period + 1e-9) & (edges["time"] <= (PERIODS - 1) * period + 1e-9)]
+    swing = last["left"].max() - last["left"].min()
+    assert np.abs(last["left"].to_numpy() - before["left"].to_numpy()).max() < 0.01 * swing
+    assert s3["mean_density_amplitude"] < 0.1 * s3["edge_difference_amplitude"]
