@@ -105,8 +105,44 @@ def snake_measures(edges: pd.DataFrame, amplitude: float) -> dict:
             "mean_density_amplitude": float(0.5 * (mean.max() - mean.min()) / mean.mean())}
 
 
+def grid_weights(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Trapezoid (P1) weights [m^2] of a tensor grid of inlet nodes, and whether each node is in the
+    left (-1), middle (0) or right (+1) of the width."""
+    xs, ys = np.unique(nodes[:, 0]), np.unique(nodes[:, 1])
+    def w1(v, grid):
+        i = int(np.argmin(np.abs(grid - v)))
+        return 0.5 * ((grid[i + 1] - grid[i]) if i + 1 < len(grid) else 0.0) + 0.5 * ((grid[i] - grid[i - 1]) if i > 0 else 0.0)
+    w = np.array([w1(x, xs) * w1(y, ys) for x, y in nodes])
+    return w, np.sign(np.round(nodes[:, 0] / (xs[-1] - xs[0]), 9))
+
+
+def map_feed_to_face(cfg: dict, feed_file: Path, out_file: Path) -> dict:
+    """A chamber-section feed file (nodes over the chamber's side x side, the 3-D inlet contract)
+    mapped node by node onto the 3-D face (x scaled to the roll width, y to the face's height, the
+    velocity by the inverse, so every segment keeps its flux) and scaled so its period-mean flux is
+    the scene's uniform feed's (the rolls' mass balance). Writes ``out_file``; returns the feed's
+    period, its mean flux [m^3/s] and the left-right flux-difference amplitude of its halves."""
+    nodes, times, vz, period = read_inlet_velocity(feed_file)
+    side_half = 0.5 * float(cfg["geometry"]["chamber"]["side"])
+    half = 0.5 * float(cfg["geometry"]["rolls"]["width"])
+    face_half = elastoplastic.inlet_face(cfg, float(cfg["fem"]["dpc"]["inlet_angle_deg"]))["inletHalf"]
+    sx, sy = half / side_half, face_half / side_half
+    face_nodes = nodes * np.array([sx, sy])
+    w, side = grid_weights(face_nodes)
+    face_vz = vz / (sx * sy)
+    flux = face_vz @ w                      # per phase [m^3/s]
+    face_vz = face_vz * feed_flux_3d(cfg) / flux.mean()
+    flux = face_vz @ w
+    right, left = face_vz @ (w * (side > 0)) + 0.5 * face_vz @ (w * (side == 0)), face_vz @ (w * (side < 0)) + 0.5 * face_vz @ (w * (side == 0))
+    difference = (right - left) / flux.mean()
+    write_inlet_velocity(out_file, face_nodes, times, face_vz, period)
+    return {"period": float(period), "flux": float(flux.mean()),
+            "flux_difference_amplitude": float(0.5 * (difference.max() - difference.min())),
+            "flux_pulsation": float(0.5 * (flux.max() - flux.min()) / flux.mean())}
+
+
 def run3d(out: Path, cfg: dict, nx: int, mu_cheek: float, lobe: float = 0.0, periods: float = 0.0,
-          dt: float = 0.025, record: float = 2.0) -> dict:
+          dt: float = 0.025, record: float = 2.0, feed_file: Path | None = None) -> dict:
     """One 3-D run; its summary (the FreeFEM summary lines, the width profile's centre and edges,
     with a lobe the snake measures of the last ``record`` periods)."""
     run_dir = out / "run"
@@ -123,9 +159,13 @@ def run3d(out: Path, cfg: dict, nx: int, mu_cheek: float, lobe: float = 0.0, per
     params["inletFile"] = str(elastoplastic.write_face_inlet(cfg, nodes, times, vz, period, run_dir / "inlet_face.txt"))
     half = 0.5 * float(cfg["geometry"]["rolls"]["width"])
     period = float(screw_period(cfg))
+    mode, feed = (0 if lobe > 0 else 1), {}
+    if feed_file is not None:
+        feed = map_feed_to_face(cfg, Path(feed_file), run_dir / "face3d.txt")
+        mode, period, lobe = 2, feed["period"], feed["flux_difference_amplitude"]
     params.update({"cheekHalf": half, "inletNx": int(nx), "muCheek": float(mu_cheek), "feedFlux3d": feed_flux_3d(cfg),
-                   "inletMode3d": 0 if lobe > 0 else 1, "lobeAmplitude": float(lobe), "lobePeriod": period,
-                   "nLobePeriods": float(periods), "dtRecord": float(dt)})
+                   "inletMode3d": mode, "lobeAmplitude": float(lobe), "lobePeriod": period,
+                   "nLobePeriods": float(periods), "dtRecord": float(dt), "face3dFile": str(run_dir / "face3d.txt")})
     write_params_idp(run_dir / "params.idp", params, header="rollsim 3-D elastoplastic development case")
     t0 = time.perf_counter()
     run_freefem(SCRIPT, run_dir, log=out / "fem3d.log", cfg=cfg)
@@ -147,7 +187,8 @@ def run3d(out: Path, cfg: dict, nx: int, mu_cheek: float, lobe: float = 0.0, per
         series = edge_series(pd.read_csv(run_dir / "gap_series.csv"), half, 2.0 * half / (nx - 1))
         series.to_csv(out / "edge_series.csv", index=False)
         recorded = series[series["time"] > (periods - record) * period + 1e-9]
-        snake = {**snake_measures(recorded, lobe), "screw_period": period}
+        snake = {**snake_measures(recorded, lobe), "screw_period": period,
+                 **{f"feed_{k}": v for k, v in feed.items()}}
     return {**info, **snake, "wall_seconds": wall, "seconds_per_step": float(steps["seconds"].mean()),
             "median_newton_iterations": float(steps["iterations"].median()),
             "gap_density_centre": centre, "gap_density_edge_left": edges[0], "gap_density_edge_right": edges[1],
@@ -167,10 +208,14 @@ def main(argv=None) -> int:
     ap.add_argument("--periods", type=float, default=4.0, help="screw periods in physical time (with --lobe)")
     ap.add_argument("--record", type=float, default=2.0, help="the last periods analysed (with --lobe)")
     ap.add_argument("--dt", type=float, default=0.025, help="physical time step [s]")
+    ap.add_argument("--feed-file", type=Path, default=None,
+                    help="a 3-D inlet file over the chamber section (e.g. tests/fixtures/ci3d_inlet/inlet_velocity.txt), "
+                         "mapped onto the face and prescribed; needs --mesh INLET_NY and --nx its node counts")
     ap.add_argument("--compare-2d", action="store_true", help="also run the plane-strain model on the same section")
     a = ap.parse_args(argv)
     cfg = bench_config(tuple(a.mesh), {"dpc": {"carry_order": 1, "max_steps": a.max_steps}}, a.feed_velocity)
-    s3 = run3d(a.out / "3d", cfg, a.nx, a.mu_cheek, a.lobe, a.periods if a.lobe > 0 else 0.0, a.dt, a.record)
+    physical = a.periods if (a.lobe > 0 or a.feed_file) else 0.0
+    s3 = run3d(a.out / "3d", cfg, a.nx, a.mu_cheek, a.lobe, physical, a.dt, a.record, a.feed_file)
     result = {"3d": s3}
     if a.compare_2d:
         s2 = run_fem2d(cfg, make_inlet(a.out / "2d", cfg), a.out / "2d" / "fem")

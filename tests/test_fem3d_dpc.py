@@ -11,6 +11,7 @@ time under a rotating lobe of constant total flow (+-30 % across the width and t
 * The lobe: the antisymmetric part of the feed reaches the gap as density, so the two edges of the
   ribbon alternate (the paper's "snake", Mazor Figs. 18-19): in antiphase, at the screw period,
   while the total flow (and so the mean gap density) stays nearly constant.
+* A chamber-section feed file (the DEM-fed 3-D inlet) maps onto the face keeping its pattern.
 """
 import shutil
 
@@ -83,3 +84,25 @@ def test_rotating_lobe_makes_the_ribbon_edges_alternate(lobe_run):
     swing = last["left"].max() - last["left"].min()
     assert np.abs(last["left"].to_numpy() - before["left"].to_numpy()).max() < 0.01 * swing
     assert s3["mean_density_amplitude"] < 0.1 * s3["edge_difference_amplitude"]
+
+
+def test_chamber_feed_maps_onto_the_face_keeping_its_pattern(tmp_path):
+    """The chamber-section feed mapped onto the 3-D face: every node's share of the inflow and every
+    phase's flux relative to the mean are kept (a node-by-node affine map with the velocity scaled
+    by the inverse area ratio), and the period-mean flux becomes the scene's uniform feed's."""
+    from bench_dpc3d import bench_config, feed_flux_3d, grid_weights, map_feed_to_face
+
+    from workflow_scripts.feed.inlet_field import read_inlet_velocity
+
+    cfg = bench_config(MESH)
+    src = "tests/fixtures/ci3d_inlet/inlet_velocity.txt"
+    info = map_feed_to_face(cfg, src, tmp_path / "face.txt")
+    nodes, _, vz, period = read_inlet_velocity(src)
+    face_nodes, _, face_vz, face_period = read_inlet_velocity(tmp_path / "face.txt")
+    w, _ = grid_weights(nodes)
+    wf, _ = grid_weights(face_nodes)
+    src_flux, face_flux = vz @ w, face_vz @ wf
+    assert face_period == period and info["flux"] == pytest.approx(feed_flux_3d(cfg), rel=1e-9)
+    assert face_flux.mean() == pytest.approx(feed_flux_3d(cfg), rel=1e-9)
+    np.testing.assert_allclose(face_flux / face_flux.mean(), src_flux / src_flux.mean(), rtol=1e-9)
+    np.testing.assert_allclose((face_vz * wf) / face_flux[:, None], (vz * w) / src_flux[:, None], rtol=1e-9, atol=1e-12)
