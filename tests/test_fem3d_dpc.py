@@ -70,7 +70,7 @@ def test_frictionless_cheeks_give_the_plane_strain_ribbon(lobe_run):
 
 @needs_freefem
 def test_rotating_lobe_makes_the_ribbon_edges_alternate(lobe_run):
-    """The issue's criteria for the snake on a controlled feed: edge correlation < -0.5 and the
+    """The snake on a controlled feed: edge correlation < -0.5 (the two edges in antiphase) and the
     dominant period of the edge difference the screw period (the recorded period's spectrum: its
     first harmonic, not a higher one). The state is periodic: the last period repeats the one before
     to 1 % of the edges' swing. The total flow is constant, so the mean gap density moves far less
