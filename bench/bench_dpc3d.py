@@ -40,13 +40,7 @@ from workflow_scripts.common.freefem import FREEFEM_DIR, run_freefem, write_para
 from workflow_scripts.common.validation import validate_config  # noqa: E402
 from workflow_scripts.feed.inlet_field import make_feed, read_inlet_velocity, screw_period, write_inlet_velocity  # noqa: E402
 from workflow_scripts.fem import elastoplastic  # noqa: E402
-from workflow_scripts.fem.plane_strain import (  # noqa: E402
-    fem_material,
-    fem_parameters,
-    material_freefem_params,
-    run_fem2d,
-    transient_parameters,
-)
+from workflow_scripts.fem.plane_strain import fem_material, run_fem2d, solver_parameters  # noqa: E402
 
 SCRIPT = FREEFEM_DIR / "fem" / "three_d" / "elastoplastic3d.edp"
 EDGE_OFFSET = 0.005   # m, the edge series' distance from each cheek plate (Mazor Fig. 18)
@@ -130,9 +124,8 @@ def map_feed_to_face(cfg: dict, feed_file: Path, out_file: Path) -> dict:
     face_nodes = nodes * np.array([sx, sy])
     w, side = grid_weights(face_nodes)
     face_vz = vz / (sx * sy)
-    flux = face_vz @ w                      # per phase [m^3/s]
-    face_vz = face_vz * feed_flux_3d(cfg) / flux.mean()
-    flux = face_vz @ w
+    scale = feed_flux_3d(cfg) / (face_vz @ w).mean()
+    face_vz, flux = face_vz * scale, (face_vz @ w) * scale   # flux per phase [m^3/s]
     right, left = face_vz @ (w * (side > 0)) + 0.5 * face_vz @ (w * (side == 0)), face_vz @ (w * (side < 0)) + 0.5 * face_vz @ (w * (side == 0))
     difference = (right - left) / flux.mean()
     write_inlet_velocity(out_file, face_nodes, times, face_vz, period)
@@ -151,12 +144,8 @@ def run3d(out: Path, cfg: dict, nx: int, mu_cheek: float, lobe: float = 0.0, per
     run_dir.mkdir(parents=True)
     nodes, times, vz, period, meta = make_feed(cfg)
     inlet = write_inlet_velocity(out / "inlet_velocity.txt", nodes, times, vz, period, meta)
-    nodes, times, vz, period = read_inlet_velocity(inlet)
-    params = fem_parameters(cfg, inlet)
-    params.update(transient_parameters(cfg, vz, period))
-    params.update(material_freefem_params(fem_material(cfg)))
-    params.update(elastoplastic.elastoplastic_parameters(cfg))
-    params["inletFile"] = str(elastoplastic.write_face_inlet(cfg, nodes, times, vz, period, run_dir / "inlet_face.txt"))
+    params = solver_parameters(cfg, inlet, vz, period, fem_material(cfg))
+    params.update(elastoplastic.run_parameters(cfg, nodes, times, vz, period, run_dir))
     half = 0.5 * float(cfg["geometry"]["rolls"]["width"])
     period = float(screw_period(cfg))
     mode, feed = (0 if lobe > 0 else 1), {}

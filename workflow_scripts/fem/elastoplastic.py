@@ -101,6 +101,14 @@ def elastoplastic_parameters(cfg: Mapping) -> dict:
     }
 
 
+def run_parameters(cfg: Mapping, nodes: np.ndarray, times: np.ndarray, vz: np.ndarray, period: float,
+                   run_dir: str | Path) -> dict:
+    """:func:`elastoplastic_parameters` plus ``inletFile``, the feed mapped onto the inlet face
+    (:func:`write_face_inlet`) in ``run_dir``."""
+    face = write_face_inlet(cfg, nodes, times, vz, period, Path(run_dir) / "inlet_face.txt")
+    return {**elastoplastic_parameters(cfg), "inletFile": str(face)}
+
+
 def elastic_unloading(section: pd.DataFrame, youngs_modulus, poisson_ratio) -> pd.DataFrame:
     """The ribbon's springback: every cell of the gap section unloaded to zero stress (beyond the paper).
 

@@ -155,6 +155,15 @@ def fem_parameters(cfg: Mapping, inlet_file: str | Path) -> dict:
     }
 
 
+def solver_parameters(cfg: Mapping, inlet_file: str | Path, vz: np.ndarray, period: float, material) -> dict:
+    """The FreeFEM parameters every plane-strain case takes: the config's (:func:`fem_parameters`),
+    the time loops' for this feed (:func:`transient_parameters`) and the material's."""
+    params = fem_parameters(cfg, inlet_file)
+    params.update(transient_parameters(cfg, vz, period))
+    params.update(material_freefem_params(material))
+    return params
+
+
 def steady_feed(vz: np.ndarray) -> bool:
     """One phase, or all phases equal: the inflow does not change in time."""
     vz = np.atleast_2d(np.asarray(vz, float))
@@ -578,10 +587,8 @@ def run_fem2d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
         raise FemError(str(exc)) from None
     balance = check_feed(cfg, nodes, times, vz, period, dimension=dim,   # raises FeedRejected
                          time_step=physical_time_step(cfg))
-    params = fem_parameters(cfg, inlet_file)
-    params.update(transient_parameters(cfg, vz, period))
     material = fem_material(cfg)
-    params.update(material_freefem_params(material))
+    params = solver_parameters(cfg, inlet_file, vz, period, material)
     # DECISION (periodic feeds whose single phases the rolls could not take, e.g. a one-turn coarse
     # DEM feed asking rho_gap 0.01 ... 2.6 per phase): only the period mean is a condition (checked
     # above, docs/method.md §6); the powder in the nip buffers the phases. Such a feed is reported here, and
@@ -601,8 +608,7 @@ def run_fem2d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
     model = compaction_model(cfg["fem"])
     script = SCRIPT_2D
     if model == "dpc":
-        params.update(elastoplastic.elastoplastic_parameters(cfg))
-        params["inletFile"] = str(elastoplastic.write_face_inlet(cfg, nodes, times, vz, period, run_dir / "inlet_face.txt"))
+        params.update(elastoplastic.run_parameters(cfg, nodes, times, vz, period, run_dir))
         script = SCRIPT_2D.with_name(elastoplastic.SCRIPT_NAME)
     params.update(extra_params or {})
     write_params_idp(run_dir / "params.idp", params, header=f"rollsim FEM, scene {cfg.get('scene', '?')}")
