@@ -255,6 +255,10 @@ fem:
     # 19x27), with 2 it is flat to 0.5 % (97.6 / 98.0 / 97.6), at 15-20 % more time per step
     carry_order: 2
     contact: multiplier       # penalty | multiplier: the rolls' no-penetration condition
+    # 3-D, physical time: a step whose Newton iteration does not converge is rerun as 2, 4, ...
+    # 2^max_step_cuts substeps (0: never). DECISION 3: a rotating lobe through the column-flux inlet
+    # left 10 of 150 steps (dt 0.025 s, 7 x 10 x 3) cycling at |R| ~1e-2 of its start without it
+    max_step_cuts: 3
     # fem.time.mode periodic: the largest roll speed x fem.time.step / gap cell (gap / (inlet_ny - 1)).
     # DECISION 4: Newton converged on every step at 3.9 (11 x 16, dt 0.025 s) and on none at 7.9
     # (dt 0.05 s: 40 iterations, the gap pressure fell to a fifth). Accuracy asks less: the roll force

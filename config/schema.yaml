@@ -254,7 +254,7 @@ properties:
       friction_cheek: {$ref: "#/$defs/nonnegative", maximum: 2}
       friction_chamber: {$ref: "#/$defs/nonnegative", maximum: 2, default: 0.0, description: "-, Coulomb friction of the chamber walls z1..z2 (Mazor: none)"}
       cap_flow_rule: {enum: [associated, corner], description: "where a deforming cell sits on the DPC cap (absent: associated in 3-D, corner in plane strain)"}
-      model: {enum: [barotropic, dpc], default: barotropic, description: "compaction model: barotropic (cap flow, both dimensions, steady and periodic) or dpc (elastoplastic density-dependent DPC; plane strain, steady and periodic)"}
+      model: {enum: [barotropic, dpc], default: barotropic, description: "compaction model: barotropic (cap flow, both dimensions, steady and periodic) or dpc (elastoplastic density-dependent DPC; both dimensions, steady and periodic)"}
       dpc:
         type: object
         additionalProperties: false
@@ -274,6 +274,7 @@ properties:
           jacobian_elastic: {$ref: "#/$defs/nonnegative", maximum: 1, description: "-, fraction of the elastic stiffness added to the Jacobian (not the residual)"}
           contact: {enum: [penalty, multiplier], description: "roll no-penetration: a penalty on u.n (fem.solver.contact_penalty) or a multiplier per roll vertex solved with the velocity (u.n = 0 exactly, the multiplier the contact pressure)"}
           carry_order: {enum: [1, 2], description: "upwind order of carrying the stress and plastic density with the powder: 1 (cell values) or 2 (linear reconstruction, deferred correction)"}
+          max_step_cuts: {type: integer, minimum: 0, maximum: 10, description: "3-D physical time: a step whose Newton iteration does not converge is rerun as up to 2^max_step_cuts substeps (0: never)"}
           max_gap_courant: {$ref: "#/$defs/positive", maximum: 100, description: "-, largest physical-time Courant number at the gap, roll speed x fem.time.step / (gap / (inlet_ny - 1)), fem.time.mode periodic"}
       mesh:
         type: object

@@ -79,10 +79,14 @@ def fem_freefem_sources():
     the compiled return map's source."""
     root = REPO / "freefem"
     folder = root / "fem" / ("plane_strain" if int(config["fem"]["dimension"]) == 2 else "three_d")
-    plugins = sorted(str(p) for p in (root / "plugins").glob("*.cpp")) if config["fem"].get("model") == "dpc" else []
+    dpc = config["fem"].get("model") == "dpc"
+    plugins = sorted(str(p) for p in (root / "plugins").glob("*.cpp")) if dpc else []
+    # the 3-D elastoplastic case reads the plane-strain model's parameters (the section's geometry)
+    shared_2d = [str(root / "fem" / "plane_strain" / "parameters.idp")] if dpc and folder.name == "three_d" else []
     return (
         sorted(str(p) for p in (root / "common").glob("*.idp"))
         + sorted(str(p) for p in folder.glob("*.[ie]dp"))
+        + shared_2d
         + plugins
     )
 

@@ -106,9 +106,12 @@ def test_elastic_unloading_inverts_isotropic_elasticity():
 
 
 def test_config_refuses_what_the_elastoplastic_model_cannot_run():
-    """Each refusal names the key, before any stage runs: 3-D, a face off the rolls, a physical time
-    step whose gap Courant number exceeds fem.dpc.max_gap_courant (the scene's 0.05 s: 7.9)."""
-    for overlay, key in (({"dimension": 3}, "fem.dimension"),
+    """Each refusal names the key, before any stage runs: in 3-D the penalty contact and the
+    second-order carry (the 3-D case has neither), a face off the rolls, a physical time step whose
+    gap Courant number exceeds fem.dpc.max_gap_courant (the scene's 0.05 s: 7.9)."""
+    three_d = {"dimension": 3, "mesh": {"inlet_nx": 5}}
+    for overlay, key in (({**three_d, "dpc": {"carry_order": 1, "contact": "penalty"}}, "fem.dpc.contact"),
+                         ({**three_d, "dpc": {"carry_order": 2}}, "fem.dpc.carry_order"),
                          ({"time": {"mode": "periodic", "step": 0.05}}, "fem.time.step"),
                          ({"dpc": {"inlet_angle_deg": 70.0}}, "fem.dpc.inlet_angle_deg")):
         with pytest.raises(ConfigError) as err:

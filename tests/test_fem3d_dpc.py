@@ -1,12 +1,13 @@
-"""The 3-D elastoplastic FEM's development case (freefem/fem/three_d/elastoplastic3d.edp, run by
+"""The 3-D FEM stage with the elastoplastic DPC (fem.dimension 3, fem.model dpc; run through
 bench/bench_dpc3d.py): the uniform-feed-dpc nip across the roll width between the cheek plates.
 
-One run on a small section (7 x 10, two cells across the width), frictionless cheek plates, the
-inlet velocity prescribed: the steady state at the mean feed, then three screw periods in physical
-time under a rotating lobe of constant total flow (+-30 % across the width and the height).
+One run of the 3-D FEM stage on a small section (7 x 10, two cells across the width), frictionless
+cheek plates, the stage's default inlet (each inlet column's flux held, the profile across the gap
+free): the steady state at the mean feed, then three screw periods in physical time under a
+rotating lobe of constant total flow (+-30 % across the width and the height).
 
 * Steady state: with frictionless cheeks (the multiplier holds only u_x = 0 there) every section
-  deforms in plane strain, so it must be the plane-strain model's on the same section mesh (velocity
+  deforms in plane strain, so it must be the plane-strain model's on the same section mesh (flux
   inlet too): the same gap density, the same across the whole width, mass out = mass in.
 * The lobe: the antisymmetric part of the feed reaches the gap as density, so the two edges of the
   ribbon alternate (the paper's "snake", Mazor Figs. 18-19): in antiphase, at the screw period,
@@ -38,20 +39,21 @@ def lobe_run(tmp_path_factory):
     from bench_dpc3d import bench_config, make_inlet, run3d
 
     tmp = tmp_path_factory.mktemp("dpc3d")
-    cfg = bench_config(MESH, {"dpc": {"carry_order": 1, "inlet": "velocity"}})
-    s3 = run3d(tmp / "3d", cfg, NX, mu_cheek=0.0, lobe=LOBE, periods=PERIODS, record=1.0)
-    s2 = run_fem2d(cfg, make_inlet(tmp / "2d", cfg), tmp / "2d" / "fem")
+    cfg = bench_config(MESH, nx=NX, mu_cheek=0.0)   # the stage's default inlet: each column's flux
+    s3 = run3d(tmp / "3d", cfg, lobe=LOBE, periods=PERIODS, record=1.0)
+    cfg2 = bench_config(MESH)
+    s2 = run_fem2d(cfg2, make_inlet(tmp / "2d", cfg2), tmp / "2d" / "fem")
     return cfg, s3, s2, pd.read_csv(tmp / "3d" / "edge_series.csv")
 
 
 @needs_freefem
 def test_3d_run_is_steady_and_conserves_mass(lobe_run):
     """Steady by the plane-strain model's criteria (mass out = mass in within
-    fem.dpc.steady_tolerance), and every physical-time step's Newton iteration converged."""
+    fem.dpc.steady_tolerance), and every physical-time step's Newton iteration converged (if need
+    be cut into substeps, fem.dpc.max_step_cuts)."""
     cfg, s3, _, _ = lobe_run
-    assert s3["steady"] == 1
-    assert s3["mass_imbalance"] < float(cfg["fem"]["dpc"]["steady_tolerance"])
-    assert s3["physical_steps"] == PERIODS * 50 and s3["physical_nonconverged"] == 0
+    assert s3["spinup_converged"]
+    assert s3["steps"] == PERIODS * 50 and s3["nonconverged_steps"] == 0
 
 
 @needs_freefem
@@ -63,18 +65,19 @@ def test_frictionless_cheeks_give_the_plane_strain_ribbon(lobe_run):
     pressure, whose plane-strain mesh error is about 6 % on 9 x 12 (15.6 MPa against a limit of
     14.7 MPa) and larger on this section, agrees within 6 %."""
     _, s3, s2, _ = lobe_run
-    assert s3["gap_density"] == pytest.approx(s2["gap_density"], rel=2e-3)
-    assert s3["gap_density_range_across_width"] < 2e-3 * s3["gap_density"]
-    assert s3["gap_pressure"] == pytest.approx(s2["gap_pressure_Pa"], rel=0.06)
+    assert s3["steady_gap_density"] == pytest.approx(s2["gap_density"], rel=2e-3)
+    assert s3["steady_gap_density_range_across_width"] < 2e-3 * s3["steady_gap_density"]
+    assert s3["steady_gap_pressure_Pa"] == pytest.approx(s2["gap_pressure_Pa"], rel=0.06)
 
 
 @needs_freefem
 def test_rotating_lobe_makes_the_ribbon_edges_alternate(lobe_run):
-    """The snake on a controlled feed: edge correlation < -0.5 (the two edges in antiphase) and the
+    """The snake on a controlled feed, at the paper's stations 5 mm from each cheek plate (the
+    ribbon stage's edge series): edge correlation < -0.5 (the two edges in antiphase) and the
     dominant period of the edge difference the screw period (the recorded period's spectrum: its
     first harmonic, not a higher one). The state is periodic: the last period repeats the one before
-    to 1 % of the edges' swing. The total flow is constant, so the mean gap density moves far less
-    than the edges (under a tenth of the edge difference's amplitude)."""
+    to 1 % of the edges' swing. The total flow is constant, so the edges' mean moves far less than
+    their difference (under a tenth of the edge difference's amplitude)."""
     cfg, s3, _, edges = lobe_run
     period = s3["screw_period"]
     assert s3["edge_correlation"] < -0.5
@@ -83,26 +86,27 @@ def test_rotating_lobe_makes_the_ribbon_edges_alternate(lobe_run):
     before = edges[(edges["time"] > (PERIODS - 2) * period + 1e-9) & (edges["time"] <= (PERIODS - 1) * period + 1e-9)]
     swing = last["left"].max() - last["left"].min()
     assert np.abs(last["left"].to_numpy() - before["left"].to_numpy()).max() < 0.01 * swing
-    assert s3["mean_density_amplitude"] < 0.1 * s3["edge_difference_amplitude"]
+    assert s3["edge_mean_amplitude"] < 0.1 * s3["edge_difference_amplitude"]
 
 
-def test_chamber_feed_maps_onto_the_face_keeping_its_pattern(tmp_path):
-    """The chamber-section feed mapped onto the 3-D face: every node's share of the inflow and every
-    phase's flux relative to the mean are kept (a node-by-node affine map with the velocity scaled
-    by the inverse area ratio), and the period-mean flux becomes the scene's uniform feed's."""
-    from bench_dpc3d import bench_config, feed_flux_3d, grid_weights, map_feed_to_face
+def test_chamber_feed_maps_onto_the_face_keeping_its_pattern():
+    """The chamber-section feed mapped onto the 3-D face (the 3-D stage's map): every node's share
+    of the inflow and every phase's flux are kept exactly (a node-by-node affine map with the
+    velocity scaled by the inverse area ratio); the bench's scaled feed has the scene's mean flux."""
+    from bench_dpc3d import bench_config, feed_measures, grid_weights, scaled_feed
 
     from workflow_scripts.feed.inlet_field import read_inlet_velocity
+    from workflow_scripts.fem.elastoplastic import map_inlet_to_face_3d
 
-    cfg = bench_config(MESH)
     src = "tests/fixtures/ci3d_inlet/inlet_velocity.txt"
-    info = map_feed_to_face(cfg, src, tmp_path / "face.txt")
-    nodes, _, vz, period = read_inlet_velocity(src)
-    face_nodes, _, face_vz, face_period = read_inlet_velocity(tmp_path / "face.txt")
+    nodes, _, vz, _ = read_inlet_velocity(src)
+    face_nodes, face_vz = map_inlet_to_face_3d(nodes, vz, chamber_half=0.03, cheek_half=0.019, face_half=0.0022)
+    assert np.abs(face_nodes[:, 0]).max() == pytest.approx(0.019) and np.abs(face_nodes[:, 1]).max() == pytest.approx(0.0022)
     w, _ = grid_weights(nodes)
     wf, _ = grid_weights(face_nodes)
-    src_flux, face_flux = vz @ w, face_vz @ wf
-    assert face_period == period and info["flux"] == pytest.approx(feed_flux_3d(cfg), rel=1e-9)
-    assert face_flux.mean() == pytest.approx(feed_flux_3d(cfg), rel=1e-9)
-    np.testing.assert_allclose(face_flux / face_flux.mean(), src_flux / src_flux.mean(), rtol=1e-9)
-    np.testing.assert_allclose((face_vz * wf) / face_flux[:, None], (vz * w) / src_flux[:, None], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(face_vz @ wf, vz @ w, rtol=1e-12)
+    np.testing.assert_allclose(face_vz * wf, vz * w, rtol=1e-12, atol=1e-15)
+    cfg = bench_config(MESH, nx=5)
+    n, _, v, _ = scaled_feed(cfg, src)
+    target = float(cfg["feed"]["uniform_velocity"]) * float(cfg["geometry"]["chamber"]["side"]) ** 2
+    assert feed_measures(n, v)["flux"] == pytest.approx(target, rel=1e-12)

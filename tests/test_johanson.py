@@ -300,6 +300,19 @@ def test_mean_roll_profile_averages_window_and_rolls():
         C.mean_roll_profile(t, r, a, np.where(p > 50, np.nan, p), s, window_start=1.0)
 
 
+def test_mean_roll_profile_averages_the_width_in_3d():
+    # A 3-D profile: the same angles at three vertex columns across the width, each linear in the
+    # angle with its own level; the mean over the columns is exact (mixing them into one snapshot
+    # would interpolate between columns at equal angles).
+    rows = []
+    for x, level in ((-0.01, 1.0), (0.0, 4.0), (0.01, 7.0)):
+        for a in np.linspace(0, 12, 13):
+            rows.append((0.0, "top", x, a, level * (12 - a), 0.0))
+    t, r, x, a, p, s = map(np.array, zip(*rows))
+    mean = C.mean_roll_profile(t, r, a, p, s, window_start=0.0, n_angles=25, x=x)
+    np.testing.assert_allclose(mean["pressure"], 4.0 * (12 - mean["angle_deg"]), rtol=1e-12, atol=1e-12)
+
+
 def test_profile_force_torque_against_closed_forms():
     # p = P0 constant on [0, θ1]: F/W = R P0 sin θ1, R² ∫ p sin = R² P0 (1 - cos θ1); trapezoid error
     # O(h²) with h = θ1/2000 -> relative 1e-7.

@@ -425,15 +425,19 @@ def dpc_gap_courant(cfg: Mapping) -> float:
 
 
 def check_fem_model(cfg: Mapping) -> list[ConfigProblem]:
-    """fem.model dpc (the elastoplastic model) runs in plane strain (steady or periodic), on an inlet
-    face between the rolls."""
+    """fem.model dpc (the elastoplastic model, steady or periodic) on an inlet face between the rolls;
+    in 3-D with the roll contact by multipliers and the first-order carry (the 3-D case has no other)."""
     fem = cfg["fem"]
     if cfg["compaction"]["model"] != "fem" or fem.get("model", "barotropic") != "dpc":
         return []
     out = []
-    if int(fem["dimension"]) != 2:
-        out.append(ConfigProblem("fem.dimension", fem["dimension"], "must be 2 with fem.model = dpc "
-                                 "(the elastoplastic model is plane strain; 3-D runs fem.model barotropic)"))
+    if int(fem["dimension"]) == 3:
+        if fem["dpc"]["contact"] != "multiplier":
+            out.append(ConfigProblem("fem.dpc.contact", fem["dpc"]["contact"], "must be multiplier with "
+                                     "fem.dimension = 3 (the 3-D elastoplastic case has no penalty contact)"))
+        if int(fem["dpc"]["carry_order"]) != 1:
+            out.append(ConfigProblem("fem.dpc.carry_order", fem["dpc"]["carry_order"], "must be 1 with "
+                                     "fem.dimension = 3 (the 3-D elastoplastic case carries to first order)"))
     rolls = cfg["geometry"]["rolls"]
     if fem["time"].get("mode") == "periodic":
         courant = dpc_gap_courant(cfg)

@@ -25,6 +25,7 @@ from workflow_scripts.common.validation import roll_entry_angle_deg
 from workflow_scripts.feed.inlet_field import write_inlet_velocity
 
 SCRIPT_NAME = "elastoplastic.edp"
+SCRIPT_3D = Path("three_d") / "elastoplastic3d.edp"   # under freefem/fem
 INLET_MODES = ("velocity", "flux")
 CONTACT_MODES = ("penalty", "multiplier")
 
@@ -66,6 +67,42 @@ def write_face_inlet(cfg: Mapping, nodes: np.ndarray, times: np.ndarray, vz: np.
     face_nodes, face_vz = map_inlet_to_face(nodes, vz, 0.5 * float(cfg["geometry"]["chamber"]["side"]),
                                             face["inletHalf"])
     return write_inlet_velocity(path, face_nodes, times, face_vz, period).resolve()
+
+
+def map_inlet_to_face_3d(nodes: np.ndarray, vz: np.ndarray, chamber_half: float, cheek_half: float,
+                         face_half: float) -> tuple[np.ndarray, np.ndarray]:
+    """The 3-D form of :func:`map_inlet_to_face`: nodes across the chamber section (x, y in
+    [-H, H]) onto the face between the rolls (x in [-b, b], the cheek plates; y in [-h, h]),
+    velocities scaled by (H / b)(H / h), so every cell of the node grid, and the face, carries the
+    chamber section's volume flux [m^3/s] (the bilinear profile's integral scales exactly)."""
+    nodes = np.asarray(nodes, float)
+    sx, sy = float(cheek_half) / float(chamber_half), float(face_half) / float(chamber_half)
+    return nodes * np.array([sx, sy]), np.asarray(vz, float) / (sx * sy)
+
+
+def write_face_inlet_3d(cfg: Mapping, nodes: np.ndarray, times: np.ndarray, vz: np.ndarray, period: float,
+                        path: str | Path) -> Path:
+    """The 3-D inlet file on the face at ``fem.dpc.inlet_angle_deg`` (:func:`map_inlet_to_face_3d`
+    of the workflow's inlet across the chamber section), written atomically; its resolved path."""
+    face = inlet_face(cfg, float(cfg["fem"]["dpc"]["inlet_angle_deg"]))
+    face_nodes, face_vz = map_inlet_to_face_3d(nodes, vz, 0.5 * float(cfg["geometry"]["chamber"]["side"]),
+                                               0.5 * float(cfg["geometry"]["rolls"]["width"]), face["inletHalf"])
+    return write_inlet_velocity(path, face_nodes, times, face_vz, period).resolve()
+
+
+def three_d_parameters(cfg: Mapping, nodes: np.ndarray, times: np.ndarray, vz: np.ndarray, period: float,
+                       run_dir: str | Path) -> dict:
+    """The 3-D case's parameters beyond :func:`run_parameters` (freefem/fem/three_d/elastoplastic3d.edp):
+    the width (``fem.mesh.inlet_nx`` vertices, cheek plates at +-w_R/2 with ``fem.friction_cheek``),
+    the inlet (``fem.dpc.inlet`` flux: each inlet column's flux held, velocity: prescribed) and the
+    feed on the face (:func:`write_face_inlet_3d`) in ``run_dir``."""
+    face = write_face_inlet_3d(cfg, nodes, times, vz, period, Path(run_dir) / "inlet_face_3d.txt")
+    return {"cheekHalf": 0.5 * float(cfg["geometry"]["rolls"]["width"]),
+            "inletNx": int(cfg["fem"]["mesh"]["inlet_nx"]),
+            "muCheek": float(cfg["fem"]["friction_cheek"]),
+            "inletColumnFlux": int(cfg["fem"]["dpc"]["inlet"] == "flux"),
+            "face3dFile": str(face),
+            "maxStepCuts": int(cfg["fem"]["dpc"]["max_step_cuts"])}
 
 
 def elastoplastic_parameters(cfg: Mapping) -> dict:

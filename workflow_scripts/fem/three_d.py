@@ -41,13 +41,16 @@ from workflow_scripts.feed.inlet_field import (
     read_inlet_velocity,
     require_config_inlet_nodes,
 )
+from workflow_scripts.fem import elastoplastic
 from workflow_scripts.fem.balance import check_feed, physical_time_step
 from workflow_scripts.fem.plane_strain import (
     FemError,
     _read_info,
     check_material_range,
     check_recorded_run,
+    compaction_model,
     end_of_gross_slip,
+    fem_material,
     fem_parameters,
     material_parameters,
     material_range_record,
@@ -55,6 +58,7 @@ from workflow_scripts.fem.plane_strain import (
     recorded_periods,
     roll_force_torque,
     run_fem_script,
+    solver_parameters,
     solver_record,
     transient_parameters,
     write_stage_tables,
@@ -141,7 +145,7 @@ def width_integral(x: np.ndarray, values: np.ndarray) -> float:
 
 
 def convert_outputs(run_dir: Path, out_dir: Path, params: Mapping, balance: Mapping,
-                    wall_seconds: float, element: str, threshold: float = 0.95) -> dict:
+                    wall_seconds: float, element: str, threshold: float = 0.95, model: str = "barotropic") -> dict:
     """Check FreeFEM's raw tables and write the stage outputs; returns the summary."""
     steps = pd.read_csv(run_dir / "steps.csv")
     roll = pd.read_csv(run_dir / "roll_raw.csv")
@@ -192,6 +196,7 @@ def convert_outputs(run_dir: Path, out_dir: Path, params: Mapping, balance: Mapp
     rec_gap = rec["gap_density"].to_numpy(float)
     summary = {
         "dimension": 3,
+        "model": model,
         "velocity_element": element,
         "peak_pressure_Pa": float(profile["pressure"].max()),
         # section mean of -sigma_yy at the narrowest gap, mean over the recorded steps: the
@@ -216,17 +221,27 @@ def convert_outputs(run_dir: Path, out_dir: Path, params: Mapping, balance: Mapp
         **recorded_periods(rec, params.get("stepsPerPeriod", 1) if int(params.get("nTransientMax", 0)) > 0 else 1),
         **solver_record(info, rec, spin, wall_seconds, balance),
         **material_range_record(info, gap["rho"], params),
+        **(elastoplastic.elastoplastic_summary(info, steps, params) if model == "dpc" else {}),
     }
+    if model == "dpc":   # the inlet columns' feed pressure at the two cheek plates, the cheek plates' load
+        summary.update({"feed_pressure_left_Pa": float(info["feed_pressure_left"]),
+                        "feed_pressure_right_Pa": float(info["feed_pressure_right"]),
+                        "cheek_force_N": float(info["cheek_force"]),
+                        # physical steps whose Newton iteration converged only cut into substeps
+                        "cut_steps": int(info.get("cut_steps", 0)), "cut_substeps": int(info.get("cut_substeps", 0))})
     write_stage_tables(out_dir, gap, profile, mass, summary, steps)
     return summary
 
 
 # ------------------------------------------------------------------------------------- run
 def run_fem3d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: str | Path | None = None,
-              echo: bool = False, require_steady: bool = True) -> dict:
+              echo: bool = False, require_steady: bool = True, extra_params: Mapping | None = None) -> dict:
     """Mass-balance check, FreeFEM 3-D run and output conversion; returns the summary.
 
-    Same contract as :func:`workflow_scripts.fem.plane_strain.run_fem` (signature, outputs, refusals).
+    Same contract as :func:`workflow_scripts.fem.plane_strain.run_fem2d` (signature, outputs,
+    refusals). ``fem.model`` chooses the compaction model: ``barotropic`` (compaction3d.edp, the
+    chamber from z1) or ``dpc``, the elastoplastic DPC on the region between the rolls
+    (elastoplastic3d.edp). ``extra_params`` (development benches) overrides FreeFEM parameters.
     """
     dim = int(cfg["fem"]["dimension"])
     if dim != 3:
@@ -239,21 +254,29 @@ def run_fem3d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
         raise FemError(str(exc)) from None
     balance = check_feed(cfg, nodes, times, vz, period, dimension=3,   # raises FeedRejected
                          time_step=physical_time_step(cfg))
-    params = fem3d_parameters(cfg, inlet_file)
-    params.update(transient_parameters(cfg, vz, period))
-    params.update(material_parameters(cfg))
-    element = velocity_element(cfg)
-    if cfg["fem"]["time"]["prefill_nip"]:
-        params["rhoInitialGap"] = float(balance["gap_density_required"])
+    model = compaction_model(cfg["fem"])
     run_dir = out_dir / "run"
     if run_dir.exists():
         shutil.rmtree(run_dir)
     (run_dir / "vtk").mkdir(parents=True)
+    if model == "dpc":   # the elastoplastic model on the region between the rolls (velocity P1)
+        params = solver_parameters(cfg, inlet_file, vz, period, fem_material(cfg))
+        params.update(elastoplastic.run_parameters(cfg, nodes, times, vz, period, run_dir))
+        params.update(elastoplastic.three_d_parameters(cfg, nodes, times, vz, period, run_dir))
+        script, element = FREEFEM_DIR / "fem" / elastoplastic.SCRIPT_3D, "P1"
+    else:
+        params = fem3d_parameters(cfg, inlet_file)
+        params.update(transient_parameters(cfg, vz, period))
+        params.update(material_parameters(cfg))
+        script, element = SCRIPT_3D, velocity_element(cfg)
+        write_element_idp(run_dir / "velocity_element.idp", element)
+    if cfg["fem"]["time"]["prefill_nip"]:
+        params["rhoInitialGap"] = float(balance["gap_density_required"])
+    params.update(extra_params or {})
     write_params_idp(run_dir / "params.idp", params, header=f"rollsim 3-D FEM, scene {cfg.get('scene', '?')}")
-    write_element_idp(run_dir / "velocity_element.idp", element)
-    wall = run_fem_script(SCRIPT_3D, run_dir, log, echo, cfg, label="3-D FEM")
+    wall = run_fem_script(script, run_dir, log, echo, cfg, label="3-D FEM")
     threshold = float(cfg["fem"]["output"]["slip_threshold"])
-    summary = convert_outputs(run_dir, out_dir, params, balance, wall, element, threshold)
+    summary = convert_outputs(run_dir, out_dir, params, balance, wall, element, threshold, model)
     vtk_out = out_dir / "vtk"
     if vtk_out.exists():
         shutil.rmtree(vtk_out)

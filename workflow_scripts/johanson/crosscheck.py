@@ -60,23 +60,25 @@ PROFILE_COLUMNS = ("time", "roll", "angle_deg", "pressure", "shear")
 
 # ----------------------------------------------------------------------------- pure profile functions
 def mean_roll_profile(time, roll, angle_deg, pressure, shear, window_start: float,
-                      n_angles: int = 400) -> pd.DataFrame:
-    """Mean roll traction over times >= ``window_start`` [s] and over all rolls.
+                      n_angles: int = 400, x=None) -> pd.DataFrame:
+    """Mean roll traction over times >= ``window_start`` [s], over all rolls and, with ``x`` (the 3-D
+    profile's position across the width [m]), over the width's vertex columns.
 
-    Each (time, roll) snapshot is interpolated linearly onto a common grid of ``n_angles`` angles
+    Each (time, roll[, x]) snapshot is interpolated linearly onto a common grid of ``n_angles`` angles
     spanning the range all snapshots cover (|angle| in deg), then averaged. Returns a DataFrame with
     angle_deg, pressure, shear (Pa) and pressure_<roll> per roll. NaN input is refused.
     """
     frame = pd.DataFrame({"time": np.asarray(time, float), "roll": np.asarray(roll).astype(str),
                           "angle": np.abs(np.asarray(angle_deg, float)),
-                          "pressure": np.asarray(pressure, float), "shear": np.asarray(shear, float)})
+                          "pressure": np.asarray(pressure, float), "shear": np.asarray(shear, float),
+                          "x": np.zeros(len(np.asarray(time))) if x is None else np.asarray(x, float)})
     numeric = frame[["time", "angle", "pressure", "shear"]].to_numpy()
     if not np.all(np.isfinite(numeric)):
         raise ValueError(f"roll profile has {int((~np.isfinite(numeric)).sum())} NaN/inf values")
     frame = frame[frame["time"] >= window_start - 1e-12]
     if frame.empty:
         raise ValueError(f"roll profile has no samples at time >= {window_start} s")
-    groups = list(frame.groupby(["time", "roll"], sort=True))
+    groups = list(frame.groupby(["time", "roll", "x"], sort=True))
     lo = max(g["angle"].min() for _, g in groups)
     hi = min(g["angle"].max() for _, g in groups)
     if not hi > lo:
@@ -84,7 +86,7 @@ def mean_roll_profile(time, roll, angle_deg, pressure, shear, window_start: floa
     grid = np.linspace(lo, hi, n_angles)
     per_roll: dict[str, list] = {}
     p_all, s_all = [], []
-    for (_, r), g in groups:
+    for (_, r, _), g in groups:
         g = g.sort_values("angle")
         p = np.interp(grid, g["angle"].to_numpy(), g["pressure"].to_numpy())
         s = np.interp(grid, g["angle"].to_numpy(), g["shear"].to_numpy())
@@ -178,7 +180,8 @@ def crosscheck(cfg: Mapping, fem_summary: Mapping, fem_profile: pd.DataFrame, jo
     t_end = float(fem_profile["time"].max())
     window_start = max(float(fem_profile["time"].min()), t_end - period)
     mean = mean_roll_profile(fem_profile["time"], fem_profile["roll"], fem_profile["angle_deg"],
-                             fem_profile["pressure"], fem_profile["shear"], window_start)
+                             fem_profile["pressure"], fem_profile["shear"], window_start,
+                             x=fem_profile["x"] if "x" in fem_profile else None)
     radius = 0.5 * float(cfg["geometry"]["rolls"]["diameter"])
     mu = float(cfg["fem"]["friction_roll"])
     ft = profile_force_torque(mean["angle_deg"], mean["pressure"], mean["shear"], radius)
