@@ -259,6 +259,9 @@ fem:
     # 2^max_step_cuts substeps (0: never). DECISION 3: a rotating lobe through the column-flux inlet
     # left 10 of 150 steps (dt 0.025 s, 7 x 10 x 3) cycling at |R| ~1e-2 of its start without it
     max_step_cuts: 3
+    # a step that can be cut is cut after this many Newton iterations (converging steps of the lobe
+    # above needed at most 15; the cycling ones never converged within 40)
+    cut_after_iterations: 20
     # fem.time.mode periodic: the largest roll speed x fem.time.step / gap cell (gap / (inlet_ny - 1)).
     # DECISION 4: Newton converged on every step at 3.9 (11 x 16, dt 0.025 s) and on none at 7.9
     # (dt 0.05 s: 40 iterations, the gap pressure fell to a fifth). Accuracy asks less: the roll force

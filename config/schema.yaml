@@ -275,6 +275,7 @@ properties:
           contact: {enum: [penalty, multiplier], description: "roll no-penetration: a penalty on u.n (fem.solver.contact_penalty) or a multiplier per roll vertex solved with the velocity (u.n = 0 exactly, the multiplier the contact pressure)"}
           carry_order: {enum: [1, 2], description: "upwind order of carrying the stress and plastic density with the powder: 1 (cell values) or 2 (linear reconstruction, deferred correction)"}
           max_step_cuts: {type: integer, minimum: 0, maximum: 10, description: "3-D physical time: a step whose Newton iteration does not converge is rerun as up to 2^max_step_cuts substeps (0: never)"}
+          cut_after_iterations: {type: integer, minimum: 1, maximum: 1000, description: "3-D physical time with max_step_cuts > 0: Newton iterations of the whole step before it is cut"}
           max_gap_courant: {$ref: "#/$defs/positive", maximum: 100, description: "-, largest physical-time Courant number at the gap, roll speed x fem.time.step / (gap / (inlet_ny - 1)), fem.time.mode periodic"}
       mesh:
         type: object

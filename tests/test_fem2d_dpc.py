@@ -177,28 +177,29 @@ def test_ribbon_springs_back_when_it_leaves_the_rolls(dpc_run):
 
 
 @pytest.fixture(scope="module")
-def dpc_half_step_run(tmp_path_factory):
-    """The fixture's case at half its pseudo-time step (fem.dpc.cfl 0.05 against 0.1)."""
-    tmp = tmp_path_factory.mktemp("dpc_half_step")
-    cfg = dpc_config(mesh={"pattern": "union_jack"}, dpc={"cfl": 0.05}, output={"vtk_every": 0})
+def dpc_double_step_run(tmp_path_factory):
+    """The fixture's case at twice its pseudo-time step (fem.dpc.cfl 0.2 against 0.1: a third of
+    the time of half the step, 0.05)."""
+    tmp = tmp_path_factory.mktemp("dpc_double_step")
+    cfg = dpc_config(mesh={"pattern": "union_jack"}, dpc={"cfl": 0.2}, output={"vtk_every": 0})
     nodes, times, vz, period, meta = make_feed(cfg)
     inlet = write_inlet_velocity(tmp / "inlet_velocity.txt", nodes, times, vz, period, meta)
     return cfg, run_fem(cfg, inlet, tmp / "fem"), tmp / "fem"
 
 
 @needs_freefem
-def test_relaxed_ribbon_density_approaches_the_plastic_density(dpc_run, dpc_half_step_run):
+def test_relaxed_ribbon_density_approaches_the_plastic_density(dpc_run, dpc_double_step_run):
     """The model's kinematics, rho = rho_p exp(-tr eps_e): unloaded to zero stress, the ribbon's
     density is its plastic density. The stage computes the two from different fields: rho from the
     conservative density transport (no step error at a steady state) and the elastic strain of the
     stress, rho_p from the carried plastic density, which carries the return map's first-order error
     in the strain increment (the step) besides the transports' mesh error. So the two agree only in
     the limit of step and mesh: halving the pseudo-time step must bring them closer. (On this mesh
-    they are 0.85 % apart at the fixture's step, 0.63 % at half of it; on the 9 x 12 / 13 x 18 /
-    19 x 27 criss-cross meshes 0.69 / 0.62 / 0.51 %: docs/decisions.md.) Each is a density of the
-    unloaded ribbon: above the feed's and below the compressed in-gap density."""
+    they are 1.27 % apart at twice the fixture's step, 0.85 % at its step, 0.63 % at half of it; on
+    the 9 x 12 / 13 x 18 / 19 x 27 criss-cross meshes 0.69 / 0.62 / 0.51 %: docs/decisions.md.) Each
+    is a density of the unloaded ribbon: above the feed's and below the compressed in-gap density."""
     gaps = []
-    for cfg, summary, _ in (dpc_run, dpc_half_step_run):
+    for cfg, summary, _ in (dpc_double_step_run, dpc_run):
         rho_in = float(cfg["fem"]["inlet_relative_density"])
         for key in ("ribbon_relaxed_density", "gap_section_plastic_density"):
             assert rho_in < summary[key] < summary["gap_density"]

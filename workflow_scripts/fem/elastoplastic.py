@@ -102,7 +102,8 @@ def three_d_parameters(cfg: Mapping, nodes: np.ndarray, times: np.ndarray, vz: n
             "muCheek": float(cfg["fem"]["friction_cheek"]),
             "inletColumnFlux": int(cfg["fem"]["dpc"]["inlet"] == "flux"),
             "face3dFile": str(face),
-            "maxStepCuts": int(cfg["fem"]["dpc"]["max_step_cuts"])}
+            "maxStepCuts": int(cfg["fem"]["dpc"]["max_step_cuts"]),
+            "cutAfterIterations": int(cfg["fem"]["dpc"]["cut_after_iterations"])}
 
 
 def elastoplastic_parameters(cfg: Mapping) -> dict:
