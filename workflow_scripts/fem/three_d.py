@@ -7,6 +7,11 @@ roll surfaces and the cheek plates x = ±w_R/2. Same formulation as the plane-st
 (``workflow_scripts.fem.plane_strain``, "barotropic cap" flow; headers of freefem/compaction3d/*.idp),
 same steps: a-priori mass balance (3-D: ρ_gap·ωR·g·w_R = ρ_in·∫v_z dA), ``params.idp`` from the
 validated config and the DPC material, FreeFEM, checked raw tables converted to the stage outputs.
+``fem.model: dpc`` runs the elastoplastic model instead (``freefem/fem/three_d/elastoplastic3d.edp``,
+its parameters from :mod:`workflow_scripts.fem.elastoplastic`): the region between the rolls from
+the inlet face at ``fem.dpc.inlet_angle_deg``, P1 velocity, the same output tables (``roll_profile``
+per roll vertex, ``gap.csv`` per vertex column as the hat-weighted mean over the gap), summary keys
+of the plane-strain elastoplastic model plus the edge columns' feed pressures and the cheek force.
 
 Outputs (same files and columns as the 2-D stage, plus what 3-D adds):
 
