@@ -206,8 +206,7 @@ def run3d(out: Path, cfg: dict, lobe: float = 0.0, periods: float = 0.0, record:
         result.update(snake_measures(recorded["time"].to_numpy(), recorded["left"].to_numpy(),
                                      recorded["right"].to_numpy(), feed["flux_difference_amplitude"]))
         result["screw_period"] = float(period)
-        result["seconds_per_physical_step"] = float(pd.read_csv(out / "fem" / "solver_history.csv")
-                                                    .query("phase == 'record'")["seconds"].mean())
+        result["seconds_per_physical_step"] = float(steps.loc[steps["phase"] == "record", "seconds"].mean())
     return result
 
 

@@ -96,11 +96,11 @@ def test_chamber_feed_maps_onto_the_face_keeping_its_pattern():
     from bench_dpc3d import bench_config, feed_measures, grid_weights, scaled_feed
 
     from workflow_scripts.feed.inlet_field import read_inlet_velocity
-    from workflow_scripts.fem.elastoplastic import map_inlet_to_face_3d
+    from workflow_scripts.fem.elastoplastic import map_inlet_to_face
 
     src = "tests/fixtures/ci3d_inlet/inlet_velocity.txt"
     nodes, _, vz, _ = read_inlet_velocity(src)
-    face_nodes, face_vz = map_inlet_to_face_3d(nodes, vz, chamber_half=0.03, cheek_half=0.019, face_half=0.0022)
+    face_nodes, face_vz = map_inlet_to_face(nodes, vz, chamber_half=0.03, face_half=0.0022, cheek_half=0.019)
     assert np.abs(face_nodes[:, 0]).max() == pytest.approx(0.019) and np.abs(face_nodes[:, 1]).max() == pytest.approx(0.0022)
     w, _ = grid_weights(nodes)
     wf, _ = grid_weights(face_nodes)

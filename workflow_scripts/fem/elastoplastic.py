@@ -46,57 +46,42 @@ def inlet_face(cfg: Mapping, angle_deg: float) -> dict:
     return {"zInlet": center_z - radius * math.sin(theta), "inletHalf": radius + 0.5 * gap - radius * math.cos(theta)}
 
 
-def map_inlet_to_face(nodes: np.ndarray, vz: np.ndarray, chamber_half: float,
-                      face_half: float) -> tuple[np.ndarray, np.ndarray]:
+def map_inlet_to_face(nodes: np.ndarray, vz: np.ndarray, chamber_half: float, face_half: float,
+                      cheek_half: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Inlet nodes and axial velocities on the face from those across the chamber section.
 
     Node k at y_k moves to y_k h / H (h the face's, H the chamber's half height) and its velocity
     scales by H / h, so every segment between two nodes, and the whole face, carries the same volume
     flux per width [m^2/s] as in the chamber section (the piecewise-linear profile's integral scales
-    exactly). ``nodes`` (n, 2): x, y [m]; ``vz`` (phases, n) [m/s]."""
+    exactly). In 3-D (``cheek_half`` b given) x moves to x b / H too and the velocity scales by
+    (H / b)(H / h): every cell of the node grid, and the face, keeps its volume flux [m^3/s].
+    ``nodes`` (n, 2): x, y [m]; ``vz`` (phases, n) [m/s]."""
     nodes = np.asarray(nodes, float)
-    ratio = float(face_half) / float(chamber_half)
-    return np.column_stack([nodes[:, 0], nodes[:, 1] * ratio]), np.asarray(vz, float) / ratio
+    sx = 1.0 if cheek_half is None else float(cheek_half) / float(chamber_half)
+    sy = float(face_half) / float(chamber_half)
+    return nodes * np.array([sx, sy]), np.asarray(vz, float) / (sx * sy)
 
 
 def write_face_inlet(cfg: Mapping, nodes: np.ndarray, times: np.ndarray, vz: np.ndarray, period: float,
                      path: str | Path) -> Path:
     """The inlet file on the face at ``fem.dpc.inlet_angle_deg`` (:func:`map_inlet_to_face` of the
-    workflow's inlet across the chamber section), written atomically to ``path``; its resolved path."""
+    workflow's inlet across the chamber section; in 3-D across the roll width too), written
+    atomically to ``path``; its resolved path."""
     face = inlet_face(cfg, float(cfg["fem"]["dpc"]["inlet_angle_deg"]))
+    cheek = 0.5 * float(cfg["geometry"]["rolls"]["width"]) if int(cfg["fem"]["dimension"]) == 3 else None
     face_nodes, face_vz = map_inlet_to_face(nodes, vz, 0.5 * float(cfg["geometry"]["chamber"]["side"]),
-                                            face["inletHalf"])
-    return write_inlet_velocity(path, face_nodes, times, face_vz, period).resolve()
-
-
-def map_inlet_to_face_3d(nodes: np.ndarray, vz: np.ndarray, chamber_half: float, cheek_half: float,
-                         face_half: float) -> tuple[np.ndarray, np.ndarray]:
-    """The 3-D form of :func:`map_inlet_to_face`: nodes across the chamber section (x, y in
-    [-H, H]) onto the face between the rolls (x in [-b, b], the cheek plates; y in [-h, h]),
-    velocities scaled by (H / b)(H / h), so every cell of the node grid, and the face, carries the
-    chamber section's volume flux [m^3/s] (the bilinear profile's integral scales exactly)."""
-    nodes = np.asarray(nodes, float)
-    sx, sy = float(cheek_half) / float(chamber_half), float(face_half) / float(chamber_half)
-    return nodes * np.array([sx, sy]), np.asarray(vz, float) / (sx * sy)
-
-
-def write_face_inlet_3d(cfg: Mapping, nodes: np.ndarray, times: np.ndarray, vz: np.ndarray, period: float,
-                        path: str | Path) -> Path:
-    """The 3-D inlet file on the face at ``fem.dpc.inlet_angle_deg`` (:func:`map_inlet_to_face_3d`
-    of the workflow's inlet across the chamber section), written atomically; its resolved path."""
-    face = inlet_face(cfg, float(cfg["fem"]["dpc"]["inlet_angle_deg"]))
-    face_nodes, face_vz = map_inlet_to_face_3d(nodes, vz, 0.5 * float(cfg["geometry"]["chamber"]["side"]),
-                                               0.5 * float(cfg["geometry"]["rolls"]["width"]), face["inletHalf"])
+                                            face["inletHalf"], cheek)
     return write_inlet_velocity(path, face_nodes, times, face_vz, period).resolve()
 
 
 def three_d_parameters(cfg: Mapping, nodes: np.ndarray, times: np.ndarray, vz: np.ndarray, period: float,
                        run_dir: str | Path) -> dict:
-    """The 3-D case's parameters beyond :func:`run_parameters` (freefem/fem/three_d/elastoplastic3d.edp):
-    the width (``fem.mesh.inlet_nx`` vertices, cheek plates at +-w_R/2 with ``fem.friction_cheek``),
-    the inlet (``fem.dpc.inlet`` flux: each inlet column's flux held, velocity: prescribed) and the
-    feed on the face (:func:`write_face_inlet_3d`) in ``run_dir``."""
-    face = write_face_inlet_3d(cfg, nodes, times, vz, period, Path(run_dir) / "inlet_face_3d.txt")
+    """The 3-D case's parameters (freefem/fem/three_d/elastoplastic3d.edp) beyond
+    :func:`elastoplastic_parameters`: the width (``fem.mesh.inlet_nx`` vertices, cheek plates at
+    +-w_R/2 with ``fem.friction_cheek``), the inlet (``fem.dpc.inlet`` flux: each inlet column's flux
+    held, velocity: prescribed), the feed on the face (:func:`write_face_inlet`) in ``run_dir`` and
+    the cutback of a physical step."""
+    face = write_face_inlet(cfg, nodes, times, vz, period, Path(run_dir) / "inlet_face_3d.txt")
     return {"cheekHalf": 0.5 * float(cfg["geometry"]["rolls"]["width"]),
             "inletNx": int(cfg["fem"]["mesh"]["inlet_nx"]),
             "muCheek": float(cfg["fem"]["friction_cheek"]),

@@ -266,7 +266,7 @@ def run_fem3d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
     (run_dir / "vtk").mkdir(parents=True)
     if model == "dpc":   # the elastoplastic model on the region between the rolls (velocity P1)
         params = solver_parameters(cfg, inlet_file, vz, period, fem_material(cfg))
-        params.update(elastoplastic.run_parameters(cfg, nodes, times, vz, period, run_dir))
+        params.update(elastoplastic.elastoplastic_parameters(cfg))
         params.update(elastoplastic.three_d_parameters(cfg, nodes, times, vz, period, run_dir))
         script, element = FREEFEM_DIR / "fem" / elastoplastic.SCRIPT_3D, "P1"
     else:
