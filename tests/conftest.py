@@ -8,6 +8,7 @@ tests, which put the ci chain, 4 tests and ~4.5 min, last). The files with the l
 """
 SLOW_FIRST = (
     "test_chain_ci.py",          # two DEM runs and their FEMs
+    "test_fem3d_dpc.py",         # the 3-D elastoplastic lobe: ~330 s of one worker
     "test_fem2d_steady.py",
     "test_fem3d_periodic.py",
     "test_fem3d_ci.py",
