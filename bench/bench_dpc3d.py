@@ -1,6 +1,6 @@
 """Development bench of the 3-D elastoplastic FEM (fem.dimension 3, fem.model dpc;
 freefem/fem/three_d/elastoplastic3d.edp): the uniform-feed-dpc scene's nip, the region between the
-rolls from the 12.5-degree face, across the roll width between the two cheek plates.
+rolls from the inlet face (fem.dpc.inlet_face), across the roll width between the two cheek plates.
 
 It runs the 3-D FEM stage (workflow_scripts.fem.three_d.run_fem3d) with the plane-strain model's
 config (the same section mesh, carry order 1) plus the width: ``--nx`` vertices across it, the

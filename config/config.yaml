@@ -233,12 +233,21 @@ fem:
   # (fem.dpc.inlet_angle_deg).
   model: barotropic
   dpc:
-    # DECISION 12.5 deg with the flux inlet: the face where the screw has to push, not pull. The
+    # the face of inlet_face fixed. 12.5 deg with the flux inlet: the face where the screw has to push, not pull. The
     # feed pressure the flux inlet needs (uniform-feed, 11 x 16) is +5.7 MPa at 10 deg, -13 kPa at
     # 12.5, -97 kPa at 15, -60 kPa at 30: beyond ~12 deg (Johanson's nip angle for this feed, 11.9)
     # the face would have to pull the powder in, the feed zone loosens below the feed density and the
     # run converges on no mesh; at 12.5 deg it converges on three (docs/decisions.md).
     inlet_angle_deg: 12.5
+    # fixed: the face at inlet_angle_deg; fill: the face moves with the feed, at fill_angle_factor x
+    # the angle upstream of which powder at the feed density moving with the rolls would carry more
+    # than the feed (Johanson's no-slip density = fem.inlet_relative_density). DECISION fill, 1.12:
+    # the factor puts the uniform-feed-dpc face (fill angle 11.17 deg) at 12.51 deg, where its feed
+    # pressure changes sign; on the 12.5-degree face feeds asking rho_gap 0.85 fail (the density
+    # leaves (0, 1)), at the fill angle they settle with the screw pushing (docs/decisions.md,
+    # "Inlet face at the fill angle")
+    inlet_face: fill          # fixed | fill
+    fill_angle_factor: 1.12
     inlet: flux               # flux | velocity
     inlet_pressure: 0.0       # Pa, the inflowing powder's isotropic pressure (flux: start value)
     density_floor: 0.0        # -, no shear dilation below this density (0: none; -1: the feed density)

@@ -261,6 +261,8 @@ properties:
         description: "the elastoplastic model (fem.model dpc, freefem/fem/plane_strain/elastoplastic.edp)"
         properties:
           inlet_angle_deg: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 90, description: "deg, roll angle of the inlet face between the rolls, from the narrowest gap"}
+          inlet_face: {enum: [fixed, fill], description: "fixed: the inlet face at inlet_angle_deg; fill: at fill_angle_factor x the fill angle of the feed's a-priori gap density (where powder at the feed density moving with the rolls carries the feed)"}
+          fill_angle_factor: {type: number, minimum: 1, maximum: 3, description: "-, the fill rule's face angle over the fill angle (inlet_face fill)"}
           inlet: {enum: [flux, velocity], description: "flux: the feed's volume flux held, its profile free under a uniform feed pressure; velocity: the mapped inlet velocity prescribed"}
           inlet_pressure: {$ref: "#/$defs/nonnegative", description: "Pa, isotropic pressure of the inflowing powder and of the initial state (flux inlet: the feed pressure's start value)"}
           density_floor: {type: number, maximum: 1, description: "-, relative density below which shear does not dilate the powder (0: none; negative: fem.inlet_relative_density)"}

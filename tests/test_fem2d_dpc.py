@@ -1,7 +1,7 @@
 """The elastoplastic plane-strain FEM (fem.model dpc, freefem/fem/plane_strain/elastoplastic.edp).
 
-On the uniform-feed-dpc scene (the CI mesh, 11 x 16, union jack; the inlet face between the rolls at 12.5 deg,
-the feed flux held; the nip starts at the feed density, fem.time.prefill_nip off): the stage reaches
+On the uniform-feed-dpc scene (the CI mesh, 11 x 16, union jack; the inlet face between the rolls
+at the feed's fill angle, 12.5 deg, the feed flux held; the nip starts at the feed density, fem.time.prefill_nip off): the stage reaches
 a steady state in which mass leaves at the rate it enters, the two rolls carry mirror-image
 tractions, the powder leaves the traction-free gap faster than the roll surface (so the gap density
 lies below the a-priori balance, which assumes the roll speed), and the neutral point lies between
@@ -19,7 +19,13 @@ import pytest
 from workflow_scripts.common.config import load_config
 from workflow_scripts.common.validation import ConfigError, validate_config
 from workflow_scripts.feed.inlet_field import fem_inlet_nodes, make_feed, screw_period, write_inlet_velocity
-from workflow_scripts.fem.elastoplastic import elastic_unloading, inlet_face, map_inlet_to_face, springback_summary
+from workflow_scripts.fem.elastoplastic import (
+    elastic_unloading,
+    inlet_face,
+    map_inlet_to_face,
+    springback_summary,
+    with_inlet_angle,
+)
 from workflow_scripts.fem.solve import run_fem
 
 SCENES = ("uniform-feed-dpc",)
@@ -121,6 +127,36 @@ def test_config_refuses_what_the_elastoplastic_model_cannot_run():
         dpc_config(model="elastic")
 
 
+def test_fill_rule_puts_the_face_where_the_feed_density_carries_the_feed():
+    """fem.dpc.inlet_face fill: at the fill angle Johanson's no-slip density (his nip-region
+    relation, workflow_scripts.johanson.theory.nip_density_ratio, written independently) equals the
+    feed density; the face is fill_angle_factor times it, grows with the feed and the gap, is the
+    configured angle with the fixed rule, and a factor that leaves the rolls is refused by name."""
+    from workflow_scripts.fem.elastoplastic import fill_angle_deg
+    from workflow_scripts.fem.plane_strain import FemError, dpc_face_config
+    from workflow_scripts.johanson.theory import nip_density_ratio
+
+    cfg = dpc_config()
+    rolls, rho_in = cfg["geometry"]["rolls"], float(cfg["fem"]["inlet_relative_density"])
+    gap, diameter = float(rolls["gap"]), float(rolls["diameter"])
+    angles = []
+    for rho_gap in (0.5, 0.573, 0.7, 0.85):
+        fill = fill_angle_deg(rho_gap, rho_in, gap, diameter)
+        assert rho_gap * nip_density_ratio(np.radians(fill), gap, diameter) == pytest.approx(rho_in, rel=1e-12)
+        face = with_inlet_angle(cfg, rho_gap)["fem"]["dpc"]["inlet_angle_deg"]
+        assert face == pytest.approx(float(cfg["fem"]["dpc"]["fill_angle_factor"]) * fill, rel=1e-12)
+        angles.append(face)
+    assert np.all(np.diff(angles) > 0)
+    assert fill_angle_deg(0.7, rho_in, 1.75 * gap, diameter) > fill_angle_deg(0.7, rho_in, gap, diameter)
+    assert fill_angle_deg(rho_in, rho_in, gap, diameter) == 0.0
+    fixed = dpc_config(dpc={"inlet_face": "fixed"})
+    assert with_inlet_angle(fixed, 0.85)["fem"]["dpc"]["inlet_angle_deg"] == fixed["fem"]["dpc"]["inlet_angle_deg"]
+    wide = validate_config(load_config(*SCENES, {"geometry": {"rolls": {"gap": 0.0035}},
+                                                 "fem": {"dpc": {"inlet_face": "fill", "fill_angle_factor": 3.0}}}))
+    with pytest.raises(FemError, match="fem.dpc.fill_angle_factor"):   # 3 x 24 deg, past the rolls' 65 deg
+        dpc_face_config(wide, {"gap_density_required": 0.95})
+
+
 @needs_freefem
 def test_steady_state_conserves_mass(dpc_run):
     """Every recorded quantity is of a converged steady state: mass out = mass in within the steady
@@ -158,7 +194,8 @@ def test_forward_slip_at_the_free_gap(dpc_run):
     rho_in = float(cfg["fem"]["inlet_relative_density"])
     assert rho_in < summary["gap_density"] < summary["gap_density_mass_balance"]
     assert 0.0 < summary["neutral_angle_deg"] < summary["roll_entry_angle_deg"]
-    assert summary["roll_entry_angle_deg"] == pytest.approx(float(cfg["fem"]["dpc"]["inlet_angle_deg"]), rel=1e-9)
+    face = with_inlet_angle(cfg, summary["gap_density_mass_balance"])["fem"]["dpc"]["inlet_angle_deg"]
+    assert summary["roll_entry_angle_deg"] == pytest.approx(face, rel=1e-9)   # the face rule's
     assert summary["gap_pressure_Pa"] > 0 and summary["roll_force_per_width_N_per_m"] > 0
 
 

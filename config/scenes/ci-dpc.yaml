@@ -2,9 +2,9 @@
 # (fem.model dpc) in physical time: the screw-period variation of the DEM feed through the nip.
 # Use it with the ci scene underneath:
 #   snakemake --configfile config/scenes/ci.yaml config/scenes/ci-dpc.yaml --cores 2
-# The domain is the region between the rolls from the 12.5-degree face (config.yaml, fem.dpc), fed
-# with the DEM's flux of each time step. docs/decisions.md ("Elastoplastic DPC in the roll FEM",
-# "Physical time") has the step study behind the step.
+# The domain is the region between the rolls from the inlet face at the feed's fill angle
+# (config.yaml, fem.dpc), fed with the DEM's flux of each time step. docs/decisions.md
+# ("Elastoplastic DPC in the roll FEM", "Physical time") has the step study behind the step.
 scene: ci-dpc
 fem:
   dimension: 2   # (as ci's; the elastoplastic model is plane strain)

@@ -2,9 +2,10 @@
 # compacted by the elastoplastic density-dependent DPC (fem.model dpc) instead of the barotropic
 # cap flow:
 #   snakemake --configfile config/scenes/uniform-feed-dpc.yaml --cores 2
-# The domain is the region between the rolls from the 12.5-degree face (config.yaml, fem.dpc), fed
-# with the uniform feed's flux. docs/decisions.md ("Elastoplastic DPC in the roll FEM") has the
-# refinement study behind the mesh; johanson_crosscheck compares it with rolling theory.
+# The domain is the region between the rolls from the inlet face at the feed's fill angle
+# (config.yaml, fem.dpc), fed with the uniform feed's flux. docs/decisions.md ("Elastoplastic DPC
+# in the roll FEM") has the refinement study behind the mesh; johanson_crosscheck compares it with
+# rolling theory.
 scene: uniform-feed-dpc
 feed:
   source: uniform

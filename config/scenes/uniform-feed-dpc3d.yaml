@@ -1,7 +1,8 @@
 # Scene `uniform-feed-dpc3d`: the uniform feed of `uniform-feed-3d` (no DEM) compacted by the
 # elastoplastic density-dependent DPC (fem.model dpc) in 3-D: the region between the rolls from the
-# 12.5-degree face, across the roll width between the two cheek plates (Coulomb 0.4 on rolls and
-# cheek plates, the normal pressure from the contact multipliers, no cap).
+# face at the feed's fill angle (12.5 deg for this feed), across the roll width between the two
+# cheek plates (Coulomb 0.4 on rolls and cheek plates, the normal pressure from the contact
+# multipliers, no cap).
 #   snakemake --configfile config/scenes/uniform-feed-dpc3d.yaml --cores 2
 # docs/decisions.md ("Elastoplastic DPC in 3-D") has the measurements behind the mesh.
 scene: uniform-feed-dpc3d

@@ -46,6 +46,51 @@ def inlet_face(cfg: Mapping, angle_deg: float) -> dict:
     return {"zInlet": center_z - radius * math.sin(theta), "inletHalf": radius + 0.5 * gap - radius * math.cos(theta)}
 
 
+def fill_angle_deg(gap_density: float, inlet_density: float, gap: float, diameter: float) -> float:
+    """Roll angle [deg] from the narrowest gap upstream of which powder at the feed density, moving
+    with the roll surface, would carry more than the gap's flux.
+
+    Johanson's no-slip density between the rolls (his Eq. for the nip region) is
+    rho(theta) = rho_gap s / ((1 + s - cos theta) cos theta), s = gap / diameter; the fill angle is
+    where it equals ``inlet_density``: with u = cos theta, u (1 + s - u) = s rho_gap / rho_in, the
+    root nearest the gap. ``gap_density`` <= ``inlet_density`` gives 0 (the rolls take the feed at
+    the gap without compacting it)."""
+    s = float(gap) / float(diameter)
+    c = s * float(gap_density) / float(inlet_density)
+    if c <= s:
+        return 0.0
+    disc = (1.0 + s) ** 2 - 4.0 * c
+    if disc < 0:
+        raise ValueError(f"no fill angle: gap density {gap_density} over feed density {inlet_density} at "
+                         f"gap / diameter {s:.4g} is more than the rolls' section can hold at any angle")
+    return math.degrees(math.acos(0.5 * ((1.0 + s) + math.sqrt(disc))))
+
+
+def with_inlet_angle(cfg: Mapping, gap_density: float) -> dict:
+    """``cfg`` with ``fem.dpc.inlet_angle_deg`` the face the run uses: the configured angle
+    (``fem.dpc.inlet_face: fixed``) or ``fem.dpc.fill_angle_factor`` times the fill angle of the
+    feed's a-priori gap density (``fill``, :func:`fill_angle_deg`), so the face moves upstream with
+    the feed (docs/decisions.md, "Inlet face at the fill angle"). Raises ValueError naming the rule's
+    angle if it leaves the region between the rolls."""
+    dpc = cfg["fem"]["dpc"]
+    if dpc.get("inlet_face", "fixed") == "fixed":
+        return dict(cfg)
+    rolls = cfg["geometry"]["rolls"]
+    fill = fill_angle_deg(gap_density, float(cfg["fem"]["inlet_relative_density"]), float(rolls["gap"]),
+                          float(rolls["diameter"]))
+    angle = float(dpc["fill_angle_factor"]) * fill
+    entry = roll_entry_angle_deg(0.5 * float(rolls["diameter"]), float(rolls["gap"]), float(rolls["center_z"]),
+                                 0.5 * float(cfg["geometry"]["chamber"]["side"]))
+    if not 0.0 < angle < entry:
+        raise ValueError(f"fem.dpc.inlet_face = fill: fem.dpc.fill_angle_factor = {dpc['fill_angle_factor']} x the "
+                         f"fill angle {fill:.4g} deg of the feed's gap density {gap_density:.4g} gives a face at "
+                         f"{angle:.4g} deg, outside (0, {entry:.4g}) deg where the rolls are inside the chamber; "
+                         f"lower the factor or the feed, or set fem.dpc.inlet_face = fixed")
+    out = dict(cfg)
+    out["fem"] = {**cfg["fem"], "dpc": {**dpc, "inlet_angle_deg": angle}}
+    return out
+
+
 def map_inlet_to_face(nodes: np.ndarray, vz: np.ndarray, chamber_half: float, face_half: float,
                       cheek_half: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Inlet nodes and axial velocities on the face from those across the chamber section.

@@ -567,6 +567,16 @@ def check_recorded_run(cfg: Mapping, summary: Mapping, params: Mapping, vz: np.n
 
 
 # ------------------------------------------------------------------------------------- run
+def dpc_face_config(cfg: Mapping, balance: Mapping) -> dict:
+    """The elastoplastic model's config with the inlet face it runs on
+    (:func:`workflow_scripts.fem.elastoplastic.with_inlet_angle` at the feed's a-priori gap density);
+    a face outside the rolls is a FemError."""
+    try:
+        return elastoplastic.with_inlet_angle(cfg, float(balance["gap_density_required"]))
+    except ValueError as exc:
+        raise FemError(str(exc)) from None
+
+
 def run_fem2d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: str | Path | None = None,
               echo: bool = False, require_steady: bool = True, extra_params: Mapping | None = None) -> dict:
     """The plane-strain solver behind :func:`workflow_scripts.fem.solve.run_fem` (same contract).
@@ -608,6 +618,7 @@ def run_fem2d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
     model = compaction_model(cfg["fem"])
     script = SCRIPT_2D
     if model == "dpc":
+        cfg = dpc_face_config(cfg, balance)
         params.update(elastoplastic.run_parameters(cfg, nodes, times, vz, period, run_dir))
         script = SCRIPT_2D.with_name(elastoplastic.SCRIPT_NAME)
     params.update(extra_params or {})

@@ -54,6 +54,7 @@ from workflow_scripts.fem.plane_strain import (
     check_material_range,
     check_recorded_run,
     compaction_model,
+    dpc_face_config,
     end_of_gross_slip,
     fem_material,
     fem_parameters,
@@ -265,6 +266,7 @@ def run_fem3d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
         shutil.rmtree(run_dir)
     (run_dir / "vtk").mkdir(parents=True)
     if model == "dpc":   # the elastoplastic model on the region between the rolls (velocity P1)
+        cfg = dpc_face_config(cfg, balance)
         params = solver_parameters(cfg, inlet_file, vz, period, fem_material(cfg))
         params.update(elastoplastic.elastoplastic_parameters(cfg))
         params.update(elastoplastic.three_d_parameters(cfg, nodes, times, vz, period, run_dir))
