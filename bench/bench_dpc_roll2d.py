@@ -84,7 +84,7 @@ def main(argv=None) -> int:
     ap.add_argument("--roll-friction", type=float, default=None, help="Coulomb coefficient on the rolls")
     ap.add_argument("--harden-above", action="store_true",
                     help="p_b and d keep hardening above the calibrated density range (power law of p_b's end slope)")
-    ap.add_argument("--inlet-angle", type=float, default=None, help="roll angle of the inlet face from the gap [deg]")
+    ap.add_argument("--inlet-angle", type=float, default=None, help="roll angle of the inlet face from the gap [deg] (default: the feed's fill angle, fem.dpc.inlet_face fill)")
     ap.add_argument("--outlet", choices=("traction_free", "roll_speed"), default=None)
     ap.add_argument("--density-floor", type=float, default=None,
                     help="the density below which shear does not dilate the powder (0: none; negative: the feed density)")
@@ -102,7 +102,8 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     dpc = {"max_steps": a.steps, "cfl": a.cfl, "newton_tolerance": a.newton_tol, "jacobian_elastic": a.jacobian_elastic,
            "inlet_angle_deg": a.inlet_angle, "density_floor": a.density_floor, "floor_fade": a.floor_fade,
-           "inlet_pressure": a.inlet_pressure, "inlet": a.inlet, "carry_order": a.carry_order}
+           "inlet_pressure": a.inlet_pressure, "inlet": a.inlet, "carry_order": a.carry_order,
+           "inlet_face": "fixed" if a.inlet_angle is not None else None}   # an angle given is the face
     fem = {"output": {"spinup_vtk_every": a.vtk_every}, "solver": {"slip_regularization": a.slip_regularization},
            "friction_roll": a.roll_friction, "outlet": a.outlet}
     fem["solver"] = {k: v for k, v in fem["solver"].items() if v is not None}
