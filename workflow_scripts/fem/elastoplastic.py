@@ -50,7 +50,7 @@ def fill_angle_deg(gap_density: float, inlet_density: float, gap: float, diamete
     """Roll angle [deg] from the narrowest gap upstream of which powder at the feed density, moving
     with the roll surface, would carry more than the gap's flux.
 
-    Johanson's no-slip density between the rolls (his Eq. for the nip region) is
+    Johanson's no-slip density between the rolls (Eq. J6 of :mod:`workflow_scripts.johanson.theory`) is
     rho(theta) = rho_gap s / ((1 + s - cos theta) cos theta), s = gap / diameter; the fill angle is
     where it equals ``inlet_density``: with u = cos theta, u (1 + s - u) = s rho_gap / rho_in, the
     root nearest the gap. ``gap_density`` <= ``inlet_density`` gives 0 (the rolls take the feed at
