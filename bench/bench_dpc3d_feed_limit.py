@@ -53,13 +53,13 @@ def case_config(mesh: tuple[int, int, int], gap_density: float, gap: float, max_
                 inlet_face: str = "fixed") -> dict:
     """The scene's config with roll gap ``gap`` [m], the feed for ``gap_density``, ``mesh``
     (inlet_ny, n_axial, inlet_nx) and the inlet face's rule ``inlet_face`` (fem.dpc.inlet_face)."""
-    base = load_config(SCENE, {"geometry": {"rolls": {"gap": gap}}})
-    v = feed_velocity(base, gap_density, gap)
     ny, na, nx = mesh
-    return validate_config(load_config(SCENE, {
-        "scene": "bench-dpc3d-feed-limit", "geometry": {"rolls": {"gap": gap}}, "feed": {"uniform_velocity": v},
+    cfg = load_config(SCENE, {
+        "scene": "bench-dpc3d-feed-limit", "geometry": {"rolls": {"gap": gap}},
         "fem": {"mesh": {"inlet_ny": ny, "n_axial": na, "inlet_nx": nx}, "output": {"vtk_every": 0},
-                "dpc": {"max_steps": max_steps, "inlet_face": inlet_face}}}))
+                "dpc": {"max_steps": max_steps, "inlet_face": inlet_face}}})
+    cfg["feed"]["uniform_velocity"] = feed_velocity(cfg, gap_density, gap)
+    return validate_config(cfg)
 
 
 def settles(row: dict) -> bool:

@@ -55,10 +55,10 @@ def fill_angle_deg(gap_density: float, inlet_density: float, gap: float, diamete
     where it equals ``inlet_density``: with u = cos theta, u (1 + s - u) = s rho_gap / rho_in, the
     root nearest the gap. ``gap_density`` <= ``inlet_density`` gives 0 (the rolls take the feed at
     the gap without compacting it)."""
+    if float(gap_density) <= float(inlet_density):
+        return 0.0
     s = float(gap) / float(diameter)
     c = s * float(gap_density) / float(inlet_density)
-    if c <= s:
-        return 0.0
     disc = (1.0 + s) ** 2 - 4.0 * c
     if disc < 0:
         raise ValueError(f"no fill angle: gap density {gap_density} over feed density {inlet_density} at "
@@ -79,13 +79,13 @@ def with_inlet_angle(cfg: Mapping, gap_density: float) -> dict:
     fill = fill_angle_deg(gap_density, float(cfg["fem"]["inlet_relative_density"]), float(rolls["gap"]),
                           float(rolls["diameter"]))
     angle = float(dpc["fill_angle_factor"]) * fill
-    entry = roll_entry_angle_deg(0.5 * float(rolls["diameter"]), float(rolls["gap"]), float(rolls["center_z"]),
-                                 0.5 * float(cfg["geometry"]["chamber"]["side"]))
-    if not 0.0 < angle < entry:
+    try:
+        inlet_face(cfg, angle)   # the face must lie between the rolls
+    except ValueError as exc:
         raise ValueError(f"fem.dpc.inlet_face = fill: fem.dpc.fill_angle_factor = {dpc['fill_angle_factor']} x the "
                          f"fill angle {fill:.4g} deg of the feed's gap density {gap_density:.4g} gives a face at "
-                         f"{angle:.4g} deg, outside (0, {entry:.4g}) deg where the rolls are inside the chamber; "
-                         f"lower the factor or the feed, or set fem.dpc.inlet_face = fixed")
+                         f"{angle:.4g} deg, which {str(exc).split(': ', 1)[1]}; lower the factor or the feed, or set "
+                         f"fem.dpc.inlet_face = fixed") from None
     out = dict(cfg)
     out["fem"] = {**cfg["fem"], "dpc": {**dpc, "inlet_angle_deg": angle}}
     return out

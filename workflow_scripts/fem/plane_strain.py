@@ -611,14 +611,15 @@ def run_fem2d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
               f"if the density leaves (0, 1).", file=sys.stderr)
     if cfg["fem"]["time"]["prefill_nip"]:
         params["rhoInitialGap"] = float(balance["gap_density_required"])
+    model = compaction_model(cfg["fem"])
+    if model == "dpc":   # (a refused face leaves the previous run in place)
+        cfg = dpc_face_config(cfg, balance)
     run_dir = out_dir / "run"
     if run_dir.exists():
         shutil.rmtree(run_dir)
     (run_dir / "vtk").mkdir(parents=True)
-    model = compaction_model(cfg["fem"])
     script = SCRIPT_2D
     if model == "dpc":
-        cfg = dpc_face_config(cfg, balance)
         params.update(elastoplastic.run_parameters(cfg, nodes, times, vz, period, run_dir))
         script = SCRIPT_2D.with_name(elastoplastic.SCRIPT_NAME)
     params.update(extra_params or {})

@@ -261,12 +261,13 @@ def run_fem3d(cfg: Mapping, inlet_file: str | Path, out_dir: str | Path, log: st
     balance = check_feed(cfg, nodes, times, vz, period, dimension=3,   # raises FeedRejected
                          time_step=physical_time_step(cfg))
     model = compaction_model(cfg["fem"])
+    if model == "dpc":   # (a refused face leaves the previous run in place)
+        cfg = dpc_face_config(cfg, balance)
     run_dir = out_dir / "run"
     if run_dir.exists():
         shutil.rmtree(run_dir)
     (run_dir / "vtk").mkdir(parents=True)
     if model == "dpc":   # the elastoplastic model on the region between the rolls (velocity P1)
-        cfg = dpc_face_config(cfg, balance)
         params = solver_parameters(cfg, inlet_file, vz, period, fem_material(cfg))
         params.update(elastoplastic.elastoplastic_parameters(cfg))
         params.update(elastoplastic.three_d_parameters(cfg, nodes, times, vz, period, run_dir))
